@@ -1,0 +1,187 @@
+"""Parameters of every stage, as one frozen dataclass loaded from flags or TOML."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+
+
+class OffsetMethod(str, enum.Enum):
+    """How the offset surface is computed (thesis §3.7)."""
+
+    FAST = "fast"
+    POINTCLOUD = "pointcloud"
+
+
+class Flattening(str, enum.Enum):
+    """How a partition is flattened (thesis §3.4 or a modern parameterisation)."""
+
+    UNFOLD = "unfold"  # the thesis's circle-intersection unfolding
+    LSCM = "lscm"  # least-squares conformal map
+    ARAP = "arap"  # as-rigid-as-possible, started from LSCM
+
+
+class NodeMode(str, enum.Enum):
+    """Spheres at lattice nodes."""
+
+    SPHERE = "sphere"
+    NONE = "none"
+
+
+class Units(str, enum.Enum):
+    MM = "mm"
+    INCH = "inch"
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every parameter of a cqcell run. Lengths are in model units.
+
+    Attributes
+    ----------
+    cell_size : float
+        Target side length L of the surface mesh elements.
+    offset : float
+        Layer thickness D: distance between the surface and its offset.
+    angle_criterion : float
+        Largest angle in radians between a face normal and its partition's seed normal.
+    sample_length : float or None
+        Sampling increment; derived from ``sampling_criterion`` when None.
+    sampling_criterion : float
+        The bounding box's largest extent divided by this gives the increment.
+    layers : int
+        Number of cell layers, each of thickness ``offset``.
+    flip : bool
+        Offset against the STL normals instead of along them.
+    cell : str
+        Unit-cell template name.
+    strut_diameter : float or None
+        Constant strut diameter; None chooses 12 % of ``cell_size``.
+    """
+
+    cell_size: float = 0.0
+    offset: float = 0.0
+    angle_criterion: float = 0.87
+    sample_length: float | None = None
+    sampling_criterion: float = 50.0
+    layers: int = 1
+    flip: bool = False
+    cell: str = "thesis"
+    strut_diameter: float | None = None
+    strut_grading: str | None = None
+    target_density: float | None = None
+    offset_method: OffsetMethod = OffsetMethod.FAST
+    flattening: Flattening = Flattening.ARAP
+    snap_to_samples: bool = False
+    weld_tolerance: float = 1e-7
+    nodes: NodeMode = NodeMode.SPHERE
+    node_scale: float = 1.0
+    units: Units = Units.MM
+    templates: str | None = None
+    max_cells: int = 100_000
+    stl_only: bool = False
+    segments: int = 24
+    workers: int = 2
+    fem: bool = False
+    solve: bool = False
+    material: str = "ti6al4v"
+
+    def __post_init__(self) -> None:
+        for name, enum_type in _ENUM_FIELDS.items():
+            value = getattr(self, name)
+            try:
+                object.__setattr__(self, name, enum_type(value))
+            except ValueError:
+                choices = ", ".join(e.value for e in enum_type)
+                raise InputError(f"--{name.replace('_', '-')} must be one of {choices}, not {value!r}") from None
+
+    def validate(self) -> None:
+        """Check the parameters on their own; raise :class:`InputError` naming the fix."""
+        if not self.cell_size > 0:
+            raise InputError(f"--cell-size must be positive (got {self.cell_size:g}); give the element side length")
+        if not self.offset > 0:
+            raise InputError(f"--offset must be positive (got {self.offset:g}); give the layer thickness")
+        if not 0 < self.angle_criterion <= 3.14159:
+            raise InputError(f"--angle-criterion must be in (0, pi] radians (got {self.angle_criterion:g})")
+        if self.sample_length is not None:
+            if not self.sample_length > 0:
+                raise InputError(f"--sample-length must be positive (got {self.sample_length:g})")
+            if self.sample_length > self.cell_size:
+                raise InputError(
+                    f"--sample-length {self.sample_length:g} is larger than --cell-size {self.cell_size:g}; "
+                    "sample at least as finely as the cell size (e.g. a quarter of it)"
+                )
+        if not self.sampling_criterion > 0:
+            raise InputError(f"--sampling-criterion must be positive (got {self.sampling_criterion:g})")
+        if not (isinstance(self.layers, int) and self.layers >= 1):
+            raise InputError(f"--layers must be a whole number of at least 1 (got {self.layers})")
+        if self.strut_diameter is not None and not self.strut_diameter > 0:
+            raise InputError(f"--strut-diameter must be positive (got {self.strut_diameter:g})")
+        if self.target_density is not None and not 0 < self.target_density < 1:
+            raise InputError(f"--target-density must be between 0 and 1 (got {self.target_density:g})")
+        if self.max_cells < 1:
+            raise InputError("--max-cells must be at least 1")
+        if self.segments < 6:
+            raise InputError("--segments must be at least 6")
+        if self.workers < 1:
+            raise InputError("--workers must be at least 1")
+
+    @property
+    def side(self) -> int:
+        return -1 if self.flip else 1
+
+    def increment(self, extent: float) -> float:
+        """The sampling increment for a surface whose largest bounding-box extent is ``extent``."""
+        if self.sample_length is not None:
+            return float(self.sample_length)
+        return float(extent) / self.sampling_criterion
+
+    @property
+    def diameter(self) -> float:
+        return self.strut_diameter if self.strut_diameter is not None else 0.12 * self.cell_size
+
+    def replace(self, **changes: Any) -> Config:
+        return dataclasses.replace(self, **changes)
+
+
+_ENUM_FIELDS: dict[str, type[enum.Enum]] = {
+    "offset_method": OffsetMethod,
+    "flattening": Flattening,
+    "nodes": NodeMode,
+    "units": Units,
+}
+
+
+def config_keys() -> list[str]:
+    return [f.name for f in fields(Config)]
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a config file; unknown keys are an error that names them.
+
+    Keys may use dashes (as the flags do) or underscores.
+    """
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such config file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    raw = raw.get("cqcell", raw)
+    known = set(config_keys())
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        name = key.replace("-", "_")
+        if name not in known:
+            raise InputError(
+                f"{path}: unknown key '{key}'; known keys are {', '.join(sorted(k.replace('_', '-') for k in known))}"
+            )
+        out[name] = value
+    return out

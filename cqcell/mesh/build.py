@@ -1,0 +1,216 @@
+"""The surface-mesh stage: partitions -> flattened grids -> one conforming quad/tri mesh."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..config import Flattening
+from ..errors import MeshError
+from ..surface.sampling import SampleKind, Samples
+from ..surface.topology import Surface
+from .boundary import BoundaryNodes, boundary_nodes
+from .grid import Patch, mesh_partition
+from .partition import Partitions, merge_small, partition
+from .quality import conformity
+from .repair import collapse_short_edges, merge_triangle_pairs, split_flat_quads
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(eq=False)
+class SurfaceMesh:
+    """A conforming mesh of quads and triangles on the input surface.
+
+    Attributes
+    ----------
+    points : (n, 3) float
+    kind : (n,) int8
+        :class:`SampleKind` of what each node lies on (vertex, edge or face).
+    ref : (n,) int
+        The vertex, edge or face of the surface each node lies on.
+    quads : (q, 4) int
+    tris : (t, 3) int
+        Both wound counter-clockwise about the STL normal.
+    quad_partition, tri_partition : (q,), (t,) int
+    on_surface_edge : (n,) bool
+        Node lies on the surface's boundary.
+    partitions : Partitions
+    patches : list of Patch
+        Per-partition flattening and grid (for figures).
+    repairs : dict
+        Counts of the quality-check operations.
+    """
+
+    points: np.ndarray
+    kind: np.ndarray
+    ref: np.ndarray
+    quads: np.ndarray
+    tris: np.ndarray
+    quad_partition: np.ndarray
+    tri_partition: np.ndarray
+    on_surface_edge: np.ndarray
+    partitions: Partitions
+    patches: list[Patch] = field(default_factory=list)
+    repairs: dict = field(default_factory=dict)
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.quads) + len(self.tris)
+
+    def conformity(self) -> dict[str, int]:
+        return conformity(self.quads, self.tris, self.on_surface_edge)
+
+
+def _newell(points: np.ndarray, el: np.ndarray) -> np.ndarray:
+    p = points[el]
+    q = np.roll(p, -1, axis=1)
+    n = np.stack(
+        [
+            np.sum((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2]), axis=1),
+            np.sum((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0]), axis=1),
+            np.sum((p[..., 0] - q[..., 0]) * (p[..., 1] + q[..., 1]), axis=1),
+        ],
+        1,
+    )
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def build_surface_mesh(
+    surface: Surface,
+    samples: Samples | None,
+    cell_size: float,
+    angle_criterion: float,
+    flattening: Flattening = Flattening.ARAP,
+    snap_to_samples: bool = False,
+    merge_pairs: bool = True,
+) -> SurfaceMesh:
+    """Mesh a surface with mostly square quads of side ``cell_size``.
+
+    Parameters
+    ----------
+    surface : Surface
+    samples : Samples or None
+        Needed when ``snap_to_samples`` is set (the thesis's matching).
+    cell_size : float
+        Target side L.
+    angle_criterion : float
+        Partition angle in radians.
+    flattening : Flattening
+    snap_to_samples : bool
+        Move inner grid nodes to their nearest sample, as thesis §3.5.1 does.
+    merge_pairs : bool
+        Merge good triangle pairs into quads (thesis §5.3.1).
+
+    Returns
+    -------
+    SurfaceMesh
+    """
+    L = float(cell_size)
+    parts = partition(surface, angle_criterion)
+    parts = merge_small(surface, parts, min_area=L * L)
+    nodes = boundary_nodes(surface, parts.labels, L)
+
+    pts = [nodes.points]
+    kind = [nodes.kind]
+    ref = [nodes.ref]
+    quads, tris, qpart, tpart, patches = [], [], [], [], []
+    n_total = len(nodes.points)
+    for p in range(parts.count):
+        fids = parts.faces_of(p)
+        patch = mesh_partition(surface, fids, nodes, L, n_total, flattening)
+        patches.append(patch)
+        pts.append(patch.new_points)
+        kind.append(np.full(len(patch.new_points), SampleKind.FACE, dtype=np.int8))
+        ref.append(patch.new_faces)
+        quads.append(patch.quads)
+        tris.append(patch.tris)
+        qpart.append(np.full(len(patch.quads), p))
+        tpart.append(np.full(len(patch.tris), p))
+        n_total += len(patch.new_points)
+    points = np.vstack(pts)
+    kind_a = np.concatenate(kind)
+    ref_a = np.concatenate(ref)
+    Q = np.vstack(quads).astype(np.int64).reshape(-1, 4)
+    T = np.vstack(tris).astype(np.int64).reshape(-1, 3)
+    QP = np.concatenate(qpart).astype(np.int64)
+    TP = np.concatenate(tpart).astype(np.int64)
+    if len(Q) + len(T) == 0:
+        raise MeshError("the surface mesh is empty; choose a --cell-size smaller than the surface")
+
+    if snap_to_samples and samples is not None:
+        inner = np.flatnonzero(kind_a == SampleKind.FACE)
+        _, nearest = cKDTree(samples.points).query(points[inner])
+        points[inner] = samples.points[nearest]
+        kind_a[inner] = samples.kind[nearest]
+        ref_a[inner] = samples.ref[nearest]
+
+    on_edge = np.zeros(len(points), dtype=bool)
+    on_edge[: len(nodes.points)] = nodes.on_surface_edge
+    rank = np.zeros(len(points), dtype=np.int64)
+    rank[: len(nodes.points)] = np.where(nodes.is_corner, 2, 1)
+    chains_of = _chain_membership(nodes, len(points))
+
+    Q, T, QP, TP, repairs = _quality_checks(points, Q, T, QP, TP, rank, chains_of, L, merge_pairs)
+
+    # Drop unused nodes, keeping the order of first use by the boundary then partitions.
+    used = np.zeros(len(points), dtype=bool)
+    used[Q.ravel()] = True
+    used[T.ravel()] = True
+    remap = np.cumsum(used) - 1
+    mesh = SurfaceMesh(
+        points=points[used],
+        kind=kind_a[used],
+        ref=ref_a[used],
+        quads=remap[Q],
+        tris=remap[T],
+        quad_partition=QP,
+        tri_partition=TP,
+        on_surface_edge=on_edge[used],
+        partitions=parts,
+        patches=patches,
+        repairs=repairs,
+    )
+    return mesh
+
+
+def _chain_membership(nodes: BoundaryNodes, n: int) -> list[frozenset[int]]:
+    member: list[set[int]] = [set() for _ in range(n)]
+    for c, chain in enumerate(nodes.chains):
+        for x in chain.tolist():
+            member[x].add(c)
+    return [frozenset(m) for m in member]
+
+
+def _quality_checks(points, Q, T, QP, TP, rank, chains_of, L, merge_pairs):
+    """Short edges, flat corners and triangle pairs, in the thesis's order plus §5.3.1."""
+    qn, tn = _newell(points, Q), _newell(points, T)
+    # Carry the partition along as a fourth normal component so that it survives the edits.
+    qn4 = np.hstack([qn, QP[:, None]])
+    tn4 = np.hstack([tn, TP[:, None]])
+    n_q, n_t = len(Q), len(T)
+    Q, T, qn4, tn4, _, collapsed = collapse_short_edges(points, Q, T, rank, chains_of, 0.25 * L, (qn4, tn4))
+    Q, qn4, T_split, tn_split = split_flat_quads(points, Q, qn4, 135.0)
+    T = np.vstack([T, T_split])
+    tn4 = np.vstack([tn4, tn_split])
+    merged = 0
+    if merge_pairs and len(T) > 1:
+        newq, T_rest, src = merge_triangle_pairs(points, T, tn4[:, :3])
+        if len(newq):
+            merged = len(newq)
+            keep = np.ones(len(T), dtype=bool)
+            keep[src.ravel()] = False
+            Q = np.vstack([Q, newq])
+            qn4 = np.vstack([qn4, tn4[src[:, 0]]])
+            T, tn4 = T_rest, tn4[keep]
+    repairs = {
+        "short_edges_collapsed": int(collapsed),
+        "flat_quads_split": int(len(T_split) // 2),
+        "triangle_pairs_merged": int(merged),
+        "quads_before_checks": int(n_q),
+        "tris_before_checks": int(n_t),
+    }
+    return Q, T, qn4[:, 3].astype(np.int64), tn4[:, 3].astype(np.int64), repairs

@@ -1,0 +1,1 @@
+"""Surface input: STL reading, welding, topology, repair and sampling (thesis §3.1-3.2)."""
