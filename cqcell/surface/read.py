@@ -12,11 +12,8 @@ import re
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
-
 from ..errors import ReadError
+from ..geometry import cluster_points
 
 _BINARY_RECORD = np.dtype(
     [("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")]
@@ -151,17 +148,6 @@ def weld(
         raise ValueError(f"triangles must be (f, 3, 3), got {triangles.shape}")
     corners = triangles.reshape(-1, 3)
     diag = float(np.linalg.norm(np.ptp(corners, axis=0))) or 1.0
-    tol = tolerance * diag
-    pairs = cKDTree(corners).query_pairs(tol, output_type="ndarray")
-    n = corners.shape[0]
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    # Number the clusters in order of their first corner so output is deterministic.
-    first = np.full(labels.max() + 1, n, dtype=np.int64)
-    np.minimum.at(first, labels, np.arange(n))
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    index_map = rank[labels]
-    vertices = corners[first[order]]
+    first, index_map = cluster_points(corners, tolerance * diag)
+    vertices = corners[first]
     return vertices, index_map.reshape(-1, 3), index_map

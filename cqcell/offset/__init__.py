@@ -1,0 +1,1 @@
+"""Offsetting the surface mesh (thesis §3.7): the fast per-vertex method and the point-cloud method."""
