@@ -1,0 +1,320 @@
+"""Fuse a lattice graph into one valid B-rep solid, at thesis scale.
+
+One boolean of every cylinder and sphere grows faster than linearly and, in
+our measurements, fails outright (an empty or multi-solid result) past a few
+hundred struts. The overlaps are only at nodes, so the work is made local:
+
+1. Each node gets a sphere large enough to contain the region where its
+   struts overlap each other (R >= r / sin(theta_min / 2), capped at
+   ``max_node_scale`` r), so its struts meet the sphere in exact circles.
+2. Each strut is cut at the middle of its free length. A node's *hub* is its
+   sphere fused with the half-struts that start there: a small boolean with
+   a handful of analytic intersections, checked for validity on its own.
+   Hubs are built in worker processes on every core.
+3. Hubs touch each other only at the coincident discs where struts were cut,
+   so they are joined by one fuse in glue mode (BOPAlgo_GlueFull), which
+   skips face-face intersection; the result is checked again.
+
+Nodes whose spheres would overlap (short struts) share one hub.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+
+import multiprocessing as mp
+import numpy as np
+from OCP.BinTools import BinTools
+from OCP.BOPAlgo import BOPAlgo_GlueFull, BOPAlgo_GlueShift
+from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
+from OCP.TopAbs import TopAbs_SOLID
+from OCP.TopExp import TopExp_Explorer
+from OCP.TopoDS import TopoDS, TopoDS_Shape
+from OCP.TopTools import TopTools_ListOfShape
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from ..errors import CadError
+from .solids import compound, count, is_valid, node_solid, sphere_frame, strut_solid, volume
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FuseResult:
+    shape: TopoDS_Shape
+    volume: float
+    seconds_hubs: float
+    seconds_glue: float
+    hubs: int
+    glue_mode: str
+
+
+def node_radii(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, node_scale: float, max_node_scale: float = 3.0) -> np.ndarray:
+    """(n,) float: sphere radius per node (see the module docstring).
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    radii_ends : (m, 2) float
+    node_scale : float
+        Smallest sphere radius as a multiple of the node's largest strut radius.
+    max_node_scale : float
+        Largest multiple used to swallow strut overlaps.
+    """
+    n = len(nodes)
+    rmax = np.zeros(n)
+    np.maximum.at(rmax, struts[:, 0], radii_ends[:, 0])
+    np.maximum.at(rmax, struts[:, 1], radii_ends[:, 1])
+    d = nodes[struts[:, 1]] - nodes[struts[:, 0]]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    # Directions leaving each node, grouped by node.
+    ends = np.concatenate([struts[:, 0], struts[:, 1]])
+    dirs = np.concatenate([d, -d])
+    order = np.argsort(ends, kind="stable")
+    ends, dirs = ends[order], dirs[order]
+    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
+    out = node_scale * rmax
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        if e - s < 2:
+            continue
+        v = dirs[s:e]
+        cos = v @ v.T
+        np.fill_diagonal(cos, -1.0)
+        theta = float(np.arccos(np.clip(cos.max(), -1.0, 1.0)))
+        r = rmax[ends[s]]
+        if theta < 1e-6:
+            need = max_node_scale * r
+        else:
+            need = r * np.sqrt(1.0 + (1.0 / np.tan(theta / 2) + 0.2) ** 2)
+        out[ends[s]] = max(out[ends[s]], min(need, max_node_scale * r))
+    return out
+
+
+def _free_ends(nodes, struts, radii_ends, R, with_nodes: bool):
+    """Where each strut leaves its end spheres: (m, 3) A, (m, 3) B and the cut point M."""
+    p, q = nodes[struts[:, 0]], nodes[struts[:, 1]]
+    length = np.linalg.norm(q - p, axis=1)
+    u = (q - p) / length[:, None]
+    if with_nodes:
+        ra, rb = radii_ends[:, 0], radii_ends[:, 1]
+        Ra, Rb = R[struts[:, 0]], R[struts[:, 1]]
+        oa = np.maximum(0.0, np.sqrt(np.maximum(Ra**2 - ra**2, 0.0)) - 0.2 * ra)
+        ob = np.maximum(0.0, np.sqrt(np.maximum(Rb**2 - rb**2, 0.0)) - 0.2 * rb)
+    else:
+        oa = ob = np.zeros(len(struts))
+    free = length - oa - ob
+    A = p + oa[:, None] * u
+    B = q - ob[:, None] * u
+    M = 0.5 * (A + B)
+    t_m = (oa + 0.5 * free) / length
+    r_m = (1 - t_m) * radii_ends[:, 0] + t_m * radii_ends[:, 1]
+    r_A = radii_ends[:, 0] + (oa / length) * (radii_ends[:, 1] - radii_ends[:, 0])
+    r_B = radii_ends[:, 1] + (ob / length) * (radii_ends[:, 0] - radii_ends[:, 1])
+    return A, B, M, r_A, r_B, r_m, free, length
+
+
+def _groups(nodes, struts, R, free, min_free) -> np.ndarray:
+    """(n,) int: hub of each node; nodes whose spheres touch, or that a too short strut joins, share one."""
+    n = len(nodes)
+    short = struts[free < min_free]
+    pairs = cKDTree(nodes).query_pairs(2.0 * R.max(), output_type="ndarray")
+    if len(pairs):
+        dist = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
+        pairs = pairs[dist < (R[pairs[:, 0]] + R[pairs[:, 1]]) * 1.0001]
+    edges = np.vstack([short.reshape(-1, 2), pairs.reshape(-1, 2)])
+    g = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, labels = connected_components(g, directed=False)
+    return labels
+
+
+def _fuse(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_Shape:
+    if len(shapes) == 1:
+        return shapes[0]
+    args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
+    args.Append(shapes[0])
+    for s in shapes[1:]:
+        tools.Append(s)
+    f = BRepAlgoAPI_Fuse()
+    f.SetArguments(args)
+    f.SetTools(tools)
+    f.SetRunParallel(True)
+    f.SetUseOBB(True)
+    if glue is not None:
+        f.SetGlue(glue)
+    if fuzzy > 0:
+        f.SetFuzzyValue(fuzzy)
+    f.Build()
+    if not f.IsDone():
+        raise CadError("the OCCT fuse did not finish")
+    return f.Shape()
+
+
+def _one_valid_solid(shape: TopoDS_Shape) -> bool:
+    return count(shape, TopAbs_SOLID) == 1 and is_valid(shape)
+
+
+def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
+    """Fuse one hub, validating the result.
+
+    OCCT's multi-argument fuse is occasionally sensitive to the last bits of
+    its input and returns two solids where adding the same pieces one at a
+    time gives one; so a failed one-shot fuse is retried incrementally, then
+    both again with a small fuzzy value.
+    """
+    parts = []
+    for c, r in spheres:
+        dirs = np.array([m - c for m, _, _, _ in stubs]).reshape(-1, 3)
+        dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
+        parts.append(node_solid(c, r, sphere_frame(dirs)))
+    parts += [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
+    for fz in (0.0, fuzzy):
+        hub = _fuse(parts, fuzzy=fz)
+        if _one_valid_solid(hub):
+            return hub
+        hub = parts[0]
+        for p in parts[1:]:
+            hub = _fuse([hub, p], fuzzy=fz)
+            if not _one_valid_solid(hub):
+                break
+        else:
+            return hub
+    c = spheres[0][0] if spheres else stubs[0][1]
+    if os.environ.get("CQCELL_DUMP_FAILED_HUB"):
+        import pickle
+
+        with open(os.environ["CQCELL_DUMP_FAILED_HUB"], "wb") as fh:
+            pickle.dump((spheres, stubs), fh)
+    raise CadError(f"a node hub near ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) did not fuse into one valid solid")
+
+
+def _hub_worker(jobs, fuzzy: float, path: str) -> tuple[str, int]:
+    """Build hubs in a worker process and write them as one compound to ``path``."""
+    hubs = [_build_hub(sp, st, fuzzy) for sp, st in jobs]
+    BinTools.Write_s(compound(hubs), path)
+    return path, len(hubs)
+
+
+def _solids(shape: TopoDS_Shape) -> list[TopoDS_Shape]:
+    out = []
+    exp = TopExp_Explorer(shape, TopAbs_SOLID)
+    while exp.More():
+        out.append(TopoDS.Solid_s(exp.Current()))
+        exp.Next()
+    return out
+
+
+def fuse_lattice(
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    with_nodes: bool = True,
+    node_scale: float = 1.3,
+    workers: int | None = None,
+    progress=None,
+) -> FuseResult:
+    """Build and fuse the lattice into one valid solid.
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    radii_ends : (m, 2) float
+        Strut radius at each end (equal for cylinders).
+    with_nodes : bool
+        Spheres at the nodes (``--nodes sphere``).
+    node_scale : float
+        Smallest sphere radius over the largest strut radius at the node.
+    workers : int or None
+        Worker processes; all cores when None.
+    progress : callable or None
+        Called as ``progress(done, total)`` while hubs are built.
+
+    Returns
+    -------
+    FuseResult
+    """
+    used = np.unique(struts)
+    R = node_radii(nodes, struts, radii_ends, node_scale) if with_nodes else np.zeros(len(nodes))
+    A, B, M, rA, rB, rM, free, length = _free_ends(nodes, struts, radii_ends, R, with_nodes)
+    min_free = 0.05 * float(np.median(length))
+    labels = _groups(nodes, struts, R if with_nodes else np.full(len(nodes), 1e-12), free, min_free)
+    # Jobs: one per hub group, with its spheres and the half-struts that leave it.
+    groups: dict[int, tuple[list, list]] = {}
+    for v in used.tolist():
+        sp, _ = groups.setdefault(int(labels[v]), ([], []))
+        if with_nodes:
+            sp.append((nodes[v], float(R[v])))
+    for k, (a, b) in enumerate(struts.tolist()):
+        la, lb = int(labels[a]), int(labels[b])
+        if la == lb:
+            # Inside one hub: the whole strut belongs to it.
+            groups[la][1].append((nodes[a], nodes[b], float(radii_ends[k, 0]), float(radii_ends[k, 1])))
+            continue
+        groups[la][1].append((M[k], A[k], float(rM[k]), float(rA[k])))
+        groups[lb][1].append((M[k], B[k], float(rM[k]), float(rB[k])))
+    jobs = [groups[k] for k in sorted(groups)]
+    fuzzy = 1e-6 * float(np.median(length))
+
+    t0 = time.perf_counter()
+    hubs = _run_hubs(jobs, fuzzy, workers, progress)
+    t1 = time.perf_counter()
+    if len(hubs) == 1:
+        shape, mode = hubs[0], "none"
+    else:
+        shape, mode = None, ""
+        for glue, name in ((BOPAlgo_GlueFull, "full"), (BOPAlgo_GlueShift, "shift"), (None, "off")):
+            candidate = _fuse(hubs, glue)
+            if count(candidate, TopAbs_SOLID) == 1 and is_valid(candidate):
+                shape, mode = candidate, name
+                break
+            log.warning("glue mode %s gave %d solid(s), valid=%s; trying the next mode", name, count(candidate, TopAbs_SOLID), is_valid(candidate))
+        if shape is None:
+            raise CadError("the node hubs did not fuse into one valid solid in any glue mode")
+    t2 = time.perf_counter()
+    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode)
+
+
+def _run_hubs(jobs, fuzzy, workers, progress) -> list[TopoDS_Shape]:
+    workers = workers or os.cpu_count() or 1
+    total = len(jobs)
+    if workers <= 1 or total < 64:
+        out = []
+        for i, (sp, st) in enumerate(jobs):
+            out.append(_build_hub(sp, st, fuzzy))
+            if progress:
+                progress(i + 1, total)
+        return out
+    n_chunks = min(total, workers * 8)
+    chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
+    hubs: list[TopoDS_Shape] = []
+    done = 0
+    with tempfile.TemporaryDirectory(prefix="cqcell-hubs-") as tmp:
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = [pool.submit(_hub_worker, c, fuzzy, os.path.join(tmp, f"hubs{i}.bin")) for i, c in enumerate(chunks)]
+            try:
+                results = {}
+                for fut in as_completed(futures):
+                    path, n = fut.result()
+                    results[path] = n
+                    done += n
+                    if progress:
+                        progress(done, total)
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+        for i in range(len(chunks)):
+            shape = TopoDS_Shape()
+            BinTools.Read_s(shape, os.path.join(tmp, f"hubs{i}.bin"))
+            hubs.extend(_solids(shape))
+    return hubs

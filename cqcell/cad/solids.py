@@ -1,0 +1,131 @@
+"""B-rep primitives for struts and nodes, and the checks every later step relies on.
+
+Only this package imports OCP and cadquery. Struts are cylinders (cones when
+the two end radii differ) and nodes full spheres, built directly with OCCT's
+primitive makers: one call per solid, no Workplane overhead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from OCP.BRep import BRep_Builder
+from OCP.BRepCheck import BRepCheck_Analyzer
+from OCP.BRepGProp import BRepGProp
+from OCP.BRepPrimAPI import BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
+from OCP.GProp import GProp_GProps
+from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
+from OCP.TopExp import TopExp_Explorer
+from OCP.TopoDS import TopoDS_Compound, TopoDS_Shape
+
+
+def strut_solid(p0: np.ndarray, p1: np.ndarray, r0: float, r1: float | None = None) -> TopoDS_Shape:
+    """A cylinder (or cone) from ``p0`` to ``p1``.
+
+    Parameters
+    ----------
+    p0, p1 : (3,) float
+    r0 : float
+        Radius at ``p0``.
+    r1 : float or None
+        Radius at ``p1``; ``r0`` when None.
+    """
+    d = np.asarray(p1, float) - np.asarray(p0, float)
+    h = float(np.linalg.norm(d))
+    ax = gp_Ax2(gp_Pnt(*map(float, p0)), gp_Dir(*(d / h)))
+    if r1 is None or abs(r1 - r0) <= 1e-9 * max(r0, r1):
+        return BRepPrimAPI_MakeCylinder(ax, float(r0), h).Shape()
+    return BRepPrimAPI_MakeCone(ax, float(r0), float(r1), h).Shape()
+
+
+def node_solid(p: np.ndarray, r: float, frame: tuple[np.ndarray, np.ndarray] | None = None) -> TopoDS_Shape:
+    """A full sphere (OCCT's maker; cadquery's ``Solid.makeSphere`` defaults to a hemisphere).
+
+    ``frame`` = (axis, seam direction) places the poles and the seam; see
+    :func:`sphere_frame`.
+    """
+    if frame is None:
+        return BRepPrimAPI_MakeSphere(gp_Pnt(*map(float, p)), float(r)).Shape()
+    a, x = frame
+    ax = gp_Ax2(gp_Pnt(*map(float, p)), gp_Dir(*map(float, a)), gp_Dir(*map(float, x)))
+    return BRepPrimAPI_MakeSphere(ax, float(r)).Shape()
+
+
+def _candidate_frames() -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(7)
+    axes = rng.normal(size=(48, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    u = np.cross(axes, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(axes, u)
+    ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    xs = np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * v[:, None, :]
+    return np.repeat(axes, 12, axis=0), xs.reshape(-1, 3)
+
+
+_FRAMES = _candidate_frames()
+
+
+def sphere_frame(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pole axis and seam direction that keep a sphere's poles and seam away from its struts.
+
+    Struts that meet a sphere where its seam or a pole runs make OCCT's
+    intersector return split or empty results (seen on nodes whose struts all
+    lie in the default seam plane).
+
+    Parameters
+    ----------
+    directions : (k, 3) float
+        Unit directions of the struts leaving the node.
+    """
+    axes, xs = _FRAMES
+    d = np.asarray(directions, float)
+    pole = np.arccos(np.clip(np.abs(d @ axes.T), 0, 1))  # (k, c) angle to the nearer pole
+    y = np.cross(axes, xs)
+    az = np.abs(np.arctan2(d @ y.T, d @ xs.T))  # (k, c) azimuth from the seam
+    score = np.minimum(pole, az * np.sin(np.minimum(pole, np.pi / 2))).min(axis=0)
+    best = int(np.argmax(score))
+    return axes[best], xs[best]
+
+
+def compound(shapes) -> TopoDS_Compound:
+    comp = TopoDS_Compound()
+    b = BRep_Builder()
+    b.MakeCompound(comp)
+    for s in shapes:
+        b.Add(comp, s)
+    return comp
+
+
+def volume(shape: TopoDS_Shape) -> float:
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props)
+    return float(props.Mass())
+
+
+def area(shape: TopoDS_Shape) -> float:
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(shape, props)
+    return float(props.Mass())
+
+
+def is_valid(shape: TopoDS_Shape) -> bool:
+    return bool(BRepCheck_Analyzer(shape).IsValid())
+
+
+def count(shape: TopoDS_Shape, kind) -> int:
+    exp = TopExp_Explorer(shape, kind)
+    n = 0
+    while exp.More():
+        n += 1
+        exp.Next()
+    return n
+
+
+def topology_counts(shape: TopoDS_Shape) -> dict[str, int]:
+    return {
+        "solids": count(shape, TopAbs_SOLID),
+        "shells": count(shape, TopAbs_SHELL),
+        "faces": count(shape, TopAbs_FACE),
+    }

@@ -1,0 +1,1 @@
+"""Mesh outputs: watertight STL (mesh engine), OBJ, VTU and FE input."""

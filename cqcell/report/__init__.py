@@ -1,0 +1,1 @@
+"""Reports: JSON statistics, Table 4-4 style text, figures."""
