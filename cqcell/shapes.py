@@ -171,3 +171,23 @@ EXAMPLES: dict[str, Callable[[], np.ndarray]] = {
     "saddle_1": saddle,
     "saddle_2": saddle,
 }
+
+
+def write_examples(out_dir) -> list:
+    """Write the eight surfaces as binary STL into ``out_dir``; returns the paths."""
+    from pathlib import Path
+
+    import trimesh
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k, (name, make) in enumerate(EXAMPLES.items(), start=1):
+        tris = make()
+        mesh = trimesh.Trimesh(tris.reshape(-1, 3), np.arange(3 * len(tris)).reshape(-1, 3), process=False)
+        path = out / f"{k}_{name}.stl"
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_bytes(mesh.export(file_type="stl"))
+        tmp.replace(path)
+        paths.append(path)
+    return paths

@@ -1,0 +1,37 @@
+"""cqcell: conformal truss lattices on surfaces, fused to one B-rep solid (STEP) and a watertight STL.
+
+The pipeline follows Kilian's thesis method: STL -> partitions -> flattened
+grids -> quad/tri surface mesh -> offset -> hex/prism cells -> unit-cell
+trusses -> CadQuery/OCP solid.
+"""
+
+from __future__ import annotations
+
+import logging
+
+__version__ = "0.1.0"
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+from .config import Config, Flattening, NodeMode, OffsetMethod, Units  # noqa: E402
+from .errors import CadError, CqcellError, ExportError, InputError, MeshError, OffsetError, ReadError, TemplateError  # noqa: E402
+
+
+def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", strut_diameter: float | None = None, **options):
+    """Build a conformal lattice; see :func:`cqcell.api.lattice`."""
+    from .api import lattice as _lattice
+
+    return _lattice(surface, cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
+
+
+def sweep(surface, cell_size: float, offset: float, diameters, **options):
+    """Yield one result per strut diameter from one mesh; see :func:`cqcell.sweep.sweep`."""
+    from .sweep import sweep as _sweep
+
+    return _sweep(surface, cell_size=cell_size, offset=offset, diameters=diameters, **options)
+
+
+__all__ = [
+    "CadError", "Config", "CqcellError", "ExportError", "Flattening", "InputError", "MeshError", "NodeMode",
+    "OffsetError", "OffsetMethod", "ReadError", "TemplateError", "Units", "lattice", "sweep", "__version__",
+]

@@ -1,0 +1,51 @@
+"""STEP export with units, atomic writes, and the re-import check."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from OCP.IFSelect import IFSelect_RetDone
+from OCP.Interface import Interface_Static
+from OCP.STEPControl import STEPControl_AsIs, STEPControl_Reader, STEPControl_Writer
+from OCP.TopAbs import TopAbs_SOLID
+from OCP.TopoDS import TopoDS_Shape
+
+from ..errors import ExportError
+from .solids import count, is_valid, volume
+
+_UNIT = {"mm": "MM", "inch": "INCH"}
+
+
+def write_step(shape: TopoDS_Shape, path: str | os.PathLike, units: str = "mm", name: str = "cqcell lattice") -> None:
+    """Write one shape to STEP (AP214) with its length unit in the header, atomically."""
+    path = Path(path)
+    Interface_Static.SetCVal_s("write.step.unit", _UNIT[str(units)])
+    Interface_Static.SetCVal_s("write.step.schema", "AP214IS")
+    Interface_Static.SetCVal_s("write.step.product.name", name)
+    w = STEPControl_Writer()
+    if w.Transfer(shape, STEPControl_AsIs) != IFSelect_RetDone:
+        raise ExportError("the STEP writer could not take the solid")
+    tmp = path.with_name(f".{path.name}.tmp")
+    if w.Write(str(tmp)) != IFSelect_RetDone:
+        tmp.unlink(missing_ok=True)
+        raise ExportError(f"could not write {path}")
+    os.replace(tmp, path)
+
+
+def read_step(path: str | os.PathLike) -> TopoDS_Shape:
+    r = STEPControl_Reader()
+    if r.ReadFile(str(path)) != IFSelect_RetDone:
+        raise ExportError(f"{path}: the STEP file does not read back")
+    r.TransferRoots()
+    return r.OneShape()
+
+
+def check_step(path: str | os.PathLike, expected_volume: float, rel_tol: float = 1e-4) -> dict:
+    """Re-import a STEP file and check it holds one valid solid of the expected volume."""
+    shape = read_step(path)
+    solids = count(shape, TopAbs_SOLID)
+    valid = is_valid(shape)
+    vol = volume(shape)
+    ok = solids == 1 and valid and abs(vol - expected_volume) <= rel_tol * abs(expected_volume)
+    return {"solids": solids, "valid": valid, "volume": vol, "ok": bool(ok)}

@@ -1,0 +1,292 @@
+"""Command line: ``cqcell run|mesh|sweep|examples|demo|cells``.
+
+Exit status 0 on success, 2 on bad input or usage (one ``error:`` line on
+stderr, no traceback), 1 on an internal failure, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .config import Config, Flattening, NodeMode, OffsetMethod, Units, load_toml
+from .errors import CqcellError, InputError
+
+log = logging.getLogger("cqcell")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, as for every bad input
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _positive_int(text: str) -> int:
+    return int(text)
+
+
+def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
+    p.add_argument("surface", help="input surface as STL (binary or ASCII); normals give the offset side")
+    g = p.add_argument_group("surface mesh")
+    g.add_argument("--cell-size", type=float, metavar="L", help="target element side length, in model units (required)")
+    g.add_argument("--angle-criterion", type=float, metavar="RAD", help="largest angle between a face normal and its partition's seed normal, radians (default 0.87)")
+    s = g.add_mutually_exclusive_group()
+    s.add_argument("--sample-length", type=float, metavar="S", help="sampling increment, model units (default: largest extent / sampling criterion)")
+    s.add_argument("--sampling-criterion", type=float, metavar="N", help="largest bounding-box extent divided by N gives the increment (default 50)")
+    g.add_argument("--flattening", choices=[e.value for e in Flattening], help="partition flattening: arap (default), lscm or the thesis's unfold")
+    g.add_argument("--snap-to-samples", action="store_true", default=None, help="move grid nodes to their nearest sample as the thesis does (default off)")
+    g.add_argument("--weld-tolerance", type=float, metavar="TOL", help="vertex weld distance relative to the bounding-box diagonal (default 1e-7)")
+    o = p.add_argument_group("offset and cells")
+    o.add_argument("--offset", type=float, metavar="D", help="layer thickness D, model units (required)")
+    o.add_argument("--offset-method", choices=[e.value for e in OffsetMethod], help="fast per-vertex (default) or the point-cloud method")
+    o.add_argument("--layers", type=_positive_int, metavar="N", help="number of cell layers, each D thick (default 1)")
+    o.add_argument("--flip", action="store_true", default=None, help="offset against the STL normals instead of along them")
+    o.add_argument("--max-cells", type=_positive_int, metavar="N", help="refuse jobs estimated above N cells (default 100000)")
+    lt = p.add_argument_group("lattice")
+    lt.add_argument("--cell", metavar="NAME", help="unit cell template (default thesis; 'cqcell cells' lists them)")
+    lt.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
+    if sweep:
+        lt.add_argument("--strut-diameter", required=True, metavar="A:B:N", help="diameters to sweep, start:stop:count or a comma list, model units")
+    else:
+        lt.add_argument("--strut-diameter", type=float, metavar="d", help="strut diameter, model units (default 12%% of the cell size)")
+        lt.add_argument("--strut-grading", metavar="SPEC", help="graded diameter: linear:D_IN:D_OUT, layers:D1,D2,... or an expression of x, y, z, h such as '0.01 + 0.005*h'")
+        lt.add_argument("--target-density", type=float, metavar="RHO", help="solve for the diameter giving this relative density (0-1)")
+    lt.add_argument("--nodes", choices=[e.value for e in NodeMode], help="spheres at nodes (default sphere) or none")
+    lt.add_argument("--node-scale", type=float, metavar="K", help="smallest node sphere radius over the largest strut radius (default 1.3)")
+    out = p.add_argument_group("output")
+    out.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files appear only when the run succeeds)")
+    out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
+    out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
+    out.add_argument("--segments", type=_positive_int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
+    out.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes for the B-rep fuse (default 2)")
+    p.add_argument("--config", metavar="FILE.toml", help="read parameters from a TOML file; flags override it")
+    p.add_argument("-q", "--quiet", action="store_true", help="print errors and warnings only")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="cqcell", description="Conformal truss lattices on STL surfaces, as one fused STEP solid and a watertight STL.")
+    p.add_argument("--version", action="version", version=f"cqcell {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    _add_job_args(sub.add_parser("run", help="the whole pipeline: mesh, offset, cells, lattice, STEP and STL"))
+    _add_job_args(sub.add_parser("mesh", help="stop after the surface mesh, offset and cells"))
+    _add_job_args(sub.add_parser("sweep", help="one mesh and graph, a STEP and STL per strut diameter"), sweep=True)
+    e = sub.add_parser("examples", help="write the eight thesis example surfaces as STL")
+    e.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    d = sub.add_parser("demo", help="the half-cylinder example's lattice and reports into out/demo")
+    d.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
+    d.add_argument("--full", action="store_true", help="the thesis's own inputs (element side 0.085, ~14,000 struts; minutes)")
+    d.add_argument("--stl-only", action="store_true", help="skip the B-rep")
+    c = sub.add_parser("cells", help="list the unit-cell templates")
+    c.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
+    return p
+
+
+_FLAG_TO_FIELD = {
+    "cell_size": "cell_size", "offset": "offset", "angle_criterion": "angle_criterion", "sample_length": "sample_length",
+    "sampling_criterion": "sampling_criterion", "layers": "layers", "flip": "flip", "cell": "cell",
+    "strut_diameter": "strut_diameter", "strut_grading": "strut_grading", "target_density": "target_density",
+    "offset_method": "offset_method", "flattening": "flattening", "snap_to_samples": "snap_to_samples",
+    "weld_tolerance": "weld_tolerance", "nodes": "nodes", "node_scale": "node_scale", "units": "units",
+    "templates": "templates", "max_cells": "max_cells", "stl_only": "stl_only", "segments": "segments", "workers": "workers",
+}
+
+
+def config_from_args(args: argparse.Namespace, skip: tuple[str, ...] = ()) -> Config:
+    values: dict = {}
+    if getattr(args, "config", None):
+        values.update(load_toml(args.config))
+    for flag, fieldname in _FLAG_TO_FIELD.items():
+        if flag in skip:
+            continue
+        v = getattr(args, flag, None)
+        if v is not None:
+            values[fieldname] = v
+    for req, flag in (("cell_size", "--cell-size"), ("offset", "--offset")):
+        if req not in values:
+            raise InputError(f"{flag} is required (on the command line or in --config)")
+    try:
+        return Config(**values)
+    except TypeError as exc:
+        raise InputError(f"bad parameter: {exc}") from None
+
+
+def parse_sweep(text: str) -> list[float]:
+    """``a:b:n`` (n values from a to b) or ``d1,d2,...``."""
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            values = np.linspace(float(a), float(b), int(n)).tolist()
+        else:
+            values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"--strut-diameter '{text}': write start:stop:count (e.g. 0.01:0.03:5) or a comma list") from None
+    if not values or any(not v > 0 for v in values):
+        raise InputError(f"--strut-diameter '{text}': every diameter must be positive")
+    return values
+
+
+def _setup_logging(quiet: bool) -> None:
+    root = logging.getLogger("cqcell")
+    root.handlers[:] = []
+    h = logging.StreamHandler(sys.stderr)
+    h.setFormatter(_Formatter())
+    root.addHandler(h)
+    root.setLevel(logging.WARNING if quiet else logging.INFO)
+    root.propagate = False
+
+
+class _Formatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        msg = record.getMessage()
+        if record.levelno >= logging.WARNING:
+            return f"warning: {msg}"
+        return f"cqcell: {msg}"
+
+
+def _progress():
+    """A tqdm bar for the B-rep hubs on a terminal; silent otherwise."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    bar = {"b": None}
+
+    def update(done: int, total: int) -> None:
+        if bar["b"] is None:
+            bar["b"] = tqdm(total=total, unit="hub", desc="B-rep hubs", file=sys.stderr)
+        bar["b"].n = done
+        bar["b"].refresh()
+        if done >= total:
+            bar["b"].close()
+
+    return update
+
+
+def _print_summary(res, quiet: bool) -> None:
+    if quiet:
+        return
+    from .report.stats import table_4_4
+
+    print(table_4_4(res.report["mesh"], res.config.cell_size))
+    off = res.report["offset"]["layers"][0]
+    print(f"offset D {off['desired']:g}: corner distance mean {off['corner_distance']['mean']:.6g} "
+          f"(min {off['corner_distance']['min']:.6g}, max {off['corner_distance']['max']:.6g}); "
+          f"nearest to surface {off['surface_distance']['min']:.6g}")
+    if "lattice" in res.report:
+        lt = res.report["lattice"]
+        print(f"lattice '{lt['cell']}': {lt['nodes']} nodes, {lt['struts']} struts, relative density "
+              f"{lt.get('relative_density_measured', lt['relative_density_estimate']):.4f}")
+    for name in sorted(res.files):
+        print(f"wrote {res.files[name]}")
+
+
+def _cmd_job(args, until) -> int:
+    from .pipeline import run
+
+    cfg = config_from_args(args)
+    res = run(args.surface, cfg, args.out, until=until, progress=_progress())
+    _print_summary(res, args.quiet)
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import sweep_to_folder
+
+    diameters = parse_sweep(args.strut_diameter)
+    cfg = config_from_args(args, skip=("strut_diameter",))
+    rows = sweep_to_folder(args.surface, cfg, diameters, args.out, progress=_progress())
+    if not args.quiet:
+        for r in rows:
+            print(f"d={r['strut_diameter']:.6g}: volume {r['volume']:.6g}, relative density {r['relative_density']:.4f} -> {r['stl']}")
+    return 0
+
+
+def _cmd_examples(args) -> int:
+    from .shapes import write_examples
+
+    for path in write_examples(args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from .pipeline import run
+    from .shapes import half_cylinder
+
+    if args.full:
+        cfg = Config(cell_size=0.085, offset=0.08, angle_criterion=0.87, sample_length=0.025, strut_diameter=0.0102, stl_only=args.stl_only)
+    else:
+        cfg = Config(cell_size=0.25, offset=0.2, angle_criterion=0.87, sample_length=0.05, strut_diameter=0.03, stl_only=args.stl_only)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    res = run(half_cylinder(), cfg, args.out, progress=_progress())
+    _print_summary(res, False)
+    return 0
+
+
+def _cmd_cells(args) -> int:
+    from .lattice.templates import load_library
+
+    lib = load_library(args.templates)
+    width = max(len(n) for n in lib)
+    for name, t in sorted(lib.items(), key=lambda kv: (kv[0] != "thesis", kv[0])):
+        print(f"{name:<{width}}  {len(t.hex.struts):3d} struts (prism {len(t.prism.struts):2d})  {t.description}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status instead of exiting, so tests can call it."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        _setup_logging(getattr(args, "quiet", False))
+        if args.command == "run":
+            return _cmd_job(args, "lattice")
+        if args.command == "mesh":
+            return _cmd_job(args, "mesh")
+        if args.command == "sweep":
+            return _cmd_sweep(args)
+        if args.command == "examples":
+            return _cmd_examples(args)
+        if args.command == "demo":
+            return _cmd_demo(args)
+        if args.command == "cells":
+            return _cmd_cells(args)
+        raise _UsageError(f"unknown command {args.command}")
+    except _UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except CqcellError as exc:
+        print(f"error: internal failure: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("error: interrupted; no output was written", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("error: out of memory; use a larger --cell-size or --sample-length", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - last line of defence: one line, exit 1
+        print(f"error: internal failure ({type(exc).__name__}: {exc}); please report it with the input", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+def main_exit() -> None:
+    """Console-script wrapper: exit with :func:`main`'s status."""
+    sys.exit(main())

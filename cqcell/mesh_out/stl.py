@@ -1,0 +1,211 @@
+"""Watertight triangle mesh of the lattice with manifold3d, verified before it is written.
+
+OCCT's tessellation of fused lattices has open edges, so the printable mesh
+is built by a mesh engine whose booleans guarantee manifold output: the same
+struts (polygonal prisms scaled to the cylinder's cross-section area) and
+node spheres as the B-rep, united in one batch. The result is checked by the
+invariants a slicer relies on before any file is written.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import manifold3d as m3
+import numpy as np
+import trimesh
+
+from ..errors import ExportError
+
+
+@dataclass(frozen=True)
+class MeshCheck:
+    watertight: bool
+    winding_consistent: bool
+    bodies: int
+    volume: float
+    degenerate: int
+    open_edges: int
+    overused_edges: int
+
+    @property
+    def ok(self) -> bool:
+        return self.watertight and self.winding_consistent and self.bodies == 1 and self.volume > 0 and self.degenerate == 0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__, ok=self.ok)
+
+
+def _frame(z: np.ndarray) -> np.ndarray:
+    helper = np.where(np.abs(z[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    x = np.cross(z, helper)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=2)  # columns x, y, z
+
+
+def lattice_manifold(
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    node_radius: np.ndarray | None,
+    segments: int = 24,
+) -> m3.Manifold:
+    """Union of strut prisms and node spheres.
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    radii_ends : (m, 2) float
+    node_radius : (n,) float or None
+        Sphere radius per node; no spheres when None.
+    segments : int
+        Sides of each strut's polygon.
+    """
+    # A regular n-gon of circumradius r has area (n/2) r^2 sin(2 pi / n): scale to the circle's area.
+    k = np.sqrt(2 * np.pi / (segments * np.sin(2 * np.pi / segments)))
+    p, q = nodes[struts[:, 0]], nodes[struts[:, 1]]
+    d = q - p
+    h = np.linalg.norm(d, axis=1)
+    R = _frame(d / h[:, None])
+    parts = []
+    unit = {}
+    for i in range(len(struts)):
+        r0, r1 = radii_ends[i] * k
+        key = (round(float(r0 / r1), 12), segments)
+        base = unit.get(key)
+        if base is None:
+            base = m3.Manifold.cylinder(1.0, 1.0, float(r1 / r0), segments)
+            unit[key] = base
+        M = np.column_stack([R[i] @ np.diag([r0, r0, h[i]]), p[i]])
+        parts.append(base.transform(M))
+    if node_radius is not None:
+        used = np.unique(struts)
+        sphere = m3.Manifold.sphere(1.0, segments)
+        ks = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)
+        for v in used.tolist():
+            s = ks * float(node_radius[v])
+            parts.append(sphere.scale([s, s, s]).translate(nodes[v].tolist()))
+    return m3.Manifold.batch_boolean(parts, m3.OpType.Add)
+
+
+def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Collapse edges shorter than ``tol`` where the link condition keeps the mesh manifold.
+
+    STL stores float32 coordinates: two vertices 1e-7 apart become one and
+    their triangle degenerates. Unions of nearly tangent primitives leave such
+    edges; collapsing them to their midpoint removes the two triangles on the
+    edge and keeps every other edge used twice.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (f, 3) int
+    tol : float
+
+    Returns
+    -------
+    vertices : (n, 3) float
+    faces : (g, 3) int
+    collapsed : int
+    """
+    v = vertices.copy()
+    f = faces.copy()
+    total = 0
+    for _ in range(10):
+        side = np.linalg.norm(v[np.roll(f, -1, axis=1)] - v[f], axis=2)
+        fi, k = np.nonzero(side < tol)
+        if len(fi) == 0:
+            break
+        e, first = np.unique(np.sort(np.stack([f[fi, k], f[fi, (k + 1) % 3]], 1), axis=1), axis=0, return_index=True)
+        length = side[fi, k][first]
+        short = e
+        vf: dict[int, set[int]] = {}
+        touched = set(short.ravel().tolist())
+        near = np.flatnonzero(np.isin(f, np.fromiter(touched, dtype=np.int64)).any(axis=1))
+        ring = np.unique(f[near])
+        for g in np.flatnonzero(np.isin(f, ring).any(axis=1)).tolist():
+            for x in f[g].tolist():
+                vf.setdefault(x, set()).add(g)
+        alive = np.ones(len(f), dtype=bool)
+        locked: set[int] = set()
+        done = 0
+        for a, b in short[np.argsort(length)].tolist():
+            if a in locked or b in locked:
+                continue
+            shared = vf[a] & vf[b]
+            if len(shared) != 2:
+                continue
+            na = {x for fi in vf[a] for x in f[fi].tolist()} - {a}
+            nb = {x for fi in vf[b] for x in f[fi].tolist()} - {b}
+            opposite = {x for fi in shared for x in f[fi].tolist()} - {a, b}
+            if na & nb != opposite:
+                continue  # collapsing would pinch the surface
+            for fi in shared:
+                alive[fi] = False
+            for fi in vf[b] - shared:
+                f[fi][f[fi] == b] = a
+            v[a] = 0.5 * (v[a] + v[b])
+            locked.update(na | nb | {a, b})
+            done += 1
+        f = f[alive]
+        total += done
+        if done == 0:
+            break
+    used = np.unique(f)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return v[used], remap[f], total
+
+
+def clean_mesh(man: m3.Manifold, length: float) -> trimesh.Trimesh:
+    """The union as a float64 trimesh whose vertices all survive float32 (STL) rounding."""
+    mesh = to_trimesh(man)
+    v, f, _ = collapse_short_edges(np.asarray(mesh.vertices), np.asarray(mesh.faces), 1e-5 * length)
+    return trimesh.Trimesh(v, f, process=False)
+
+
+def to_trimesh(man: m3.Manifold) -> trimesh.Trimesh:
+    mesh = man.to_mesh64()
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=False)
+
+
+def check_mesh(mesh: trimesh.Trimesh) -> MeshCheck:
+    """Edge use, winding, bodies, volume and degenerate faces of a triangle mesh.
+
+    Degenerate faces are counted after rounding to float32, as an STL stores them.
+    """
+    e = np.sort(mesh.edges, axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    v32 = np.asarray(mesh.vertices, dtype=np.float32).astype(np.float64)
+    tri = v32[mesh.faces]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    degenerate = int(np.count_nonzero(area2 <= 0.0))
+    bodies = int(mesh.body_count)
+    return MeshCheck(
+        watertight=bool(mesh.is_watertight),
+        winding_consistent=bool(mesh.is_winding_consistent),
+        bodies=bodies,
+        volume=float(mesh.volume),
+        degenerate=degenerate,
+        open_edges=int(np.count_nonzero(counts == 1)),
+        overused_edges=int(np.count_nonzero(counts > 2)),
+    )
+
+
+def write_mesh(mesh: trimesh.Trimesh, path: str | os.PathLike, units: str = "mm") -> None:
+    """Write STL (binary) or 3MF atomically, after checking the mesh."""
+    check = check_mesh(mesh)
+    if not check.ok:
+        raise ExportError(f"the lattice mesh failed its checks ({check.as_dict()}); nothing was written")
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    kind = path.suffix.lower().lstrip(".")
+    if kind == "3mf":
+        mesh.units = "millimeters" if units == "mm" else "inches"
+    data = mesh.export(file_type=kind)
+    tmp.write_bytes(data if isinstance(data, bytes) else data.encode())
+    os.replace(tmp, path)

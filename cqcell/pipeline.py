@@ -1,0 +1,367 @@
+"""run(config) -> Result: every stage of cqcell, timed, logged and checked.
+
+Outputs are written into a hidden staging folder inside the output folder's
+parent and moved into place only when every stage and check has passed, so
+a failure never leaves a half-written file where the user looks.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .cells import Cells, build_cells
+from .config import Config, NodeMode
+from .errors import InputError, ResourceError
+from .lattice.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
+from .lattice.graph import LatticeGraph, build_graph, check_graph, clearance
+from .lattice.nodes import node_radii
+from .lattice.templates import Template, get_template
+from .mesh.build import SurfaceMesh, build_surface_mesh
+from .mesh_out import files
+from .offset.layers import OffsetLayers, offset_layers
+from .report.stats import cell_statistics, mesh_statistics, offset_statistics
+from .surface.load import load_surface, surface_from_triangles
+from .surface.repair import RepairReport
+from .surface.sampling import Samples, estimate_sample_count, sample
+from .surface.topology import Surface
+
+log = logging.getLogger(__name__)
+
+
+class Stage(str, Enum):
+    MESH = "mesh"  # surface mesh, offset and cells
+    GRAPH = "graph"  # plus the lattice graph
+    LATTICE = "lattice"  # plus STL (and STEP unless stl_only)
+
+
+@dataclass(eq=False)
+class Result:
+    """Everything a run produced; arrays stay in memory for scripts and CQ-editor."""
+
+    config: Config
+    surface: Surface
+    repairs: RepairReport
+    samples: Samples
+    mesh: SurfaceMesh
+    offsets: OffsetLayers
+    cells: Cells
+    graph: LatticeGraph | None = None
+    template: Template | None = None
+    solid: object | None = None  # cqcell.cad.fuse.FuseResult
+    stl_mesh: object | None = None  # trimesh.Trimesh
+    report: dict = field(default_factory=dict)
+    files: dict[str, Path] = field(default_factory=dict)
+
+
+def _timed(report: dict, name: str):
+    class _T:
+        def __enter__(self):
+            self.t = time.perf_counter()
+            log.info("%s ...", name)
+
+        def __exit__(self, *exc):
+            report.setdefault("timings_s", {})[name] = round(time.perf_counter() - self.t, 4)
+
+    return _T()
+
+
+def _check_single_body(surface: Surface) -> None:
+    adj = surface.face_adjacency
+    f = len(surface.faces)
+    g = coo_matrix((np.ones(len(adj)), (adj[:, 0], adj[:, 1])), shape=(f, f))
+    n, labels = connected_components(g, directed=False)
+    if n > 1:
+        sizes = np.bincount(labels)
+        raise InputError(
+            f"the surface has {n} disconnected bodies ({', '.join(str(s) for s in sorted(sizes, reverse=True)[:5])} triangles); "
+            "split the STL and run cqcell once per body"
+        )
+
+
+def _guard_resources(surface: Surface, cfg: Config, increment: float) -> dict:
+    """Estimate cells, samples and memory before the expensive stages; refuse what cannot fit."""
+    L = cfg.cell_size
+    extent = float(np.max(surface.bbox[1] - surface.bbox[0]))
+    if extent < L or surface.area < L * L:
+        raise InputError(
+            f"the surface (largest extent {extent:.4g}, area {surface.area:.4g}) is smaller than one cell of side "
+            f"{L:g}; use a --cell-size below {min(extent, np.sqrt(surface.area)):.3g}"
+        )
+    est_cells = int(surface.area / (L * L) * cfg.layers)
+    if est_cells > cfg.max_cells:
+        raise ResourceError(
+            f"about {est_cells:,} cells would be built (limit --max-cells {cfg.max_cells:,}); "
+            f"use a --cell-size of at least {L * np.sqrt(est_cells / cfg.max_cells):.3g} or raise --max-cells"
+        )
+    # Count samples cheaply from areas before building any (memory ~ 100 bytes a sample).
+    est_samples = int(len(surface.vertices) + surface.area * 2.0 / increment**2 + 2 * len(surface.edges))
+    if est_samples > 2e7:
+        raise ResourceError(
+            f"about {est_samples:,} samples would be needed at --sample-length {increment:.3g} "
+            f"(~{est_samples * 100 / 2**30:.1f} GB); use a --sample-length of at least {increment * np.sqrt(est_samples / 2e7):.3g}"
+        )
+    return {"estimated_cells": est_cells, "estimated_samples": int(estimate_sample_count(surface, increment))}
+
+
+def prepare(surface_input, cfg: Config) -> tuple[Surface, RepairReport]:
+    """Read (a path) or wrap (an (f, 3, 3) array) the input surface."""
+    if isinstance(surface_input, (str, os.PathLike)):
+        return load_surface(surface_input, cfg.weld_tolerance, cfg.side)
+    tris = np.asarray(surface_input, dtype=np.float64)
+    return surface_from_triangles(tris, cfg.weld_tolerance, cfg.side)
+
+
+def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dict) -> Result:
+    """Sample, mesh, offset and build cells."""
+    cfg.validate()
+    _check_single_body(surface)
+    extent = float(np.max(surface.bbox[1] - surface.bbox[0]))
+    increment = cfg.increment(extent)
+    if increment > cfg.cell_size:
+        raise InputError(
+            f"the sampling increment {increment:.4g} is larger than --cell-size {cfg.cell_size:g}; "
+            "raise --sampling-criterion or give a smaller --sample-length"
+        )
+    report["estimates"] = _guard_resources(surface, cfg, increment)
+    report["input"] = {
+        "triangles": int(len(surface.faces)),
+        "vertices": int(len(surface.vertices)),
+        "area": surface.area,
+        "bbox": surface.bbox.tolist(),
+        "boundary_loops": len(surface.boundary_loops),
+        "convex_edges": int(np.count_nonzero(surface.convexity == 1)),
+        "concave_edges": int(np.count_nonzero(surface.convexity == -1)),
+        "repairs": dict(repairs.__dict__),
+    }
+    with _timed(report, "sample"):
+        samples = sample(surface, increment)
+    report["samples"] = {"increment": increment, "count": len(samples)}
+    with _timed(report, "mesh"):
+        mesh = build_surface_mesh(surface, samples, cfg.cell_size, cfg.angle_criterion, cfg.flattening, cfg.snap_to_samples)
+    with _timed(report, "offset"):
+        offsets = offset_layers(surface, samples, mesh.points, mesh.kind, mesh.ref, [mesh.quads, mesh.tris], cfg.offset, cfg.layers, cfg.offset_method)
+    with _timed(report, "cells"):
+        cells = build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, cfg.side)
+    report["mesh"] = mesh_statistics(surface, mesh, cfg.cell_size, samples.points)
+    report["offset"] = offset_statistics(surface, mesh.points, offsets.layers, cfg.offset)
+    report["offset"].update(method=offsets.method.value, seconds=offsets.seconds)
+    report["cells"] = cell_statistics(cells)
+    return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report)
+
+
+def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None) -> None:
+    """Lattice graph, strut diameters (constant, graded or for a target density) and its checks."""
+    cfg = res.config
+    report = res.report
+    with _timed(report, "graph"):
+        template = get_template(cfg.cell, cfg.templates)
+        g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
+    vol_cells = cell_volume(res.cells)
+    spacing = clearance(g.nodes, g.struts)
+    d = strut_diameter if strut_diameter is not None else cfg.diameter
+    grading = grading if grading is not None else cfg.strut_grading
+    if cfg.target_density is not None and grading is None:
+        d = diameter_for_density(g, vol_cells, cfg.target_density)
+    assign_radii(g, grading, d, cfg.layers)
+    dmax = 2.0 * float(g.radii_ends.max())
+    if dmax >= spacing:
+        raise InputError(
+            f"a strut diameter of {dmax:.4g} fuses neighbouring struts into a blob (the closest struts that share no "
+            f"node are {spacing:.4g} apart); use --strut-diameter below {spacing:.3g}"
+        )
+    rep = check_graph(g)
+    est = strut_volume(g)
+    report["lattice"] = {
+        "cell": template.name,
+        "nodes": int(len(g.nodes)),
+        "struts": int(len(g.struts)),
+        "strut_diameter": {"min": float(2 * g.radii_ends.min()), "max": dmax, "nominal": float(d)},
+        "largest_sensible_diameter": spacing,
+        "shortest_strut": float(g.lengths.min()),
+        "struts_shorter_than_diameter": int(np.count_nonzero(g.lengths < 2 * g.radii)),
+        "checks": rep.as_dict(),
+        "cell_volume": vol_cells,
+        "strut_volume_estimate": est,
+        "relative_density_estimate": est / vol_cells,
+    }
+    if rep.components != 1:
+        log.warning("the lattice graph has %d components", rep.components)
+    if rep.dangling_inside:
+        log.warning("%d dangling strut end(s) inside the lattice", rep.dangling_inside)
+    res.graph, res.template = g, template
+
+
+def node_sphere_radii(res: Result) -> np.ndarray | None:
+    if res.config.nodes is NodeMode.NONE:
+        return None
+    g = res.graph
+    return node_radii(g.nodes, g.struts, g.radii_ends, res.config.node_scale)
+
+
+def solid_stage(res: Result, progress=None) -> None:
+    """The fused B-rep (unless ``stl_only``), then the watertight STL with the mesh engine.
+
+    The B-rep comes first: its worker processes are forked before the mesh
+    engine starts any threads.
+    """
+    cfg, g, report = res.config, res.graph, res.report
+    if not cfg.stl_only:
+        from .cad.fuse import fuse_lattice
+
+        with _timed(report, "brep"):
+            fused = fuse_lattice(g.nodes, g.struts, g.radii_ends, cfg.nodes is NodeMode.SPHERE, cfg.node_scale, cfg.workers, progress)
+        res.solid = fused
+        report["brep"] = {
+            "volume": fused.volume,
+            "hubs": fused.hubs,
+            "seconds_hubs": fused.seconds_hubs,
+            "seconds_glue": fused.seconds_glue,
+            "glue_mode": fused.glue_mode,
+            "relative_density": fused.volume / report["lattice"]["cell_volume"],
+        }
+    from .mesh_out.stl import check_mesh, clean_mesh, lattice_manifold
+
+    with _timed(report, "stl"):
+        man = lattice_manifold(g.nodes, g.struts, g.radii_ends, node_sphere_radii(res), cfg.segments)
+        mesh = clean_mesh(man, float(np.median(g.lengths)))
+        check = check_mesh(mesh)
+    report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))}
+    res.stl_mesh = mesh
+    report["lattice"]["relative_density_measured"] = check.volume / report["lattice"]["cell_volume"]
+    if res.solid is not None:
+        report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
+
+
+def solve_density(res: Result, rho: float, iterations: int = 3) -> float:
+    """Correct the analytic density solution with the measured mesh volume (secant on d^2)."""
+    from .mesh_out.stl import lattice_manifold
+
+    g = res.graph
+    d = float(2 * g.radii.max() / max(g.relative_radii.max(), 1e-12))
+    vol_cells = res.report["lattice"]["cell_volume"]
+    for _ in range(iterations):
+        assign_radii(g, None, d, res.config.layers)
+        man = lattice_manifold(g.nodes, g.struts, g.radii_ends, node_sphere_radii(res), res.config.segments)
+        measured = man.volume() / vol_cells
+        if abs(measured - rho) < 1e-3 * rho:
+            break
+        d *= np.sqrt(rho / measured)
+    assign_radii(g, None, d, res.config.layers)
+    res.report["lattice"]["strut_diameter"]["nominal"] = d
+    return d
+
+
+class Staging:
+    """A hidden folder beside the output folder; files move into place only on commit."""
+
+    def __init__(self, out_dir: str | os.PathLike):
+        self.out = Path(out_dir)
+        if self.out.exists() and not self.out.is_dir():
+            raise InputError(f"--out {self.out} is an existing file; give a folder")
+        parent = self.out.resolve().parent
+        if not parent.exists():
+            raise InputError(f"--out {self.out}: the parent folder {parent} does not exist")
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.cqcell-", dir=parent))
+
+    def path(self, name: str) -> Path:
+        return self.tmp / name
+
+    def commit(self) -> dict[str, Path]:
+        self.out.mkdir(parents=True, exist_ok=True)
+        moved = {}
+        for f in sorted(self.tmp.iterdir()):
+            dest = self.out / f.name
+            os.replace(f, dest)
+            moved[f.name] = dest
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        return moved
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def write_outputs(res: Result, stage: Staging, stl_name: str = "lattice.stl", step_name: str = "lattice.step") -> None:
+    """Write every file of the stages that ran, each verified first."""
+    cfg, mesh = res.config, res.mesh
+    files.write_obj(stage.path("surface_mesh.obj"), mesh.points, mesh.quads, mesh.tris, "cqcell surface mesh")
+    last = res.offsets.layers[-1]
+    files.write_obj(stage.path("offset_mesh.obj"), last, mesh.quads, mesh.tris, "cqcell offset mesh; vertex i is the offset of surface vertex i")
+    for k, layer in enumerate(res.offsets.layers[:-1]):
+        files.write_obj(stage.path(f"offset_mesh_layer{k + 1}.obj"), layer, mesh.quads, mesh.tris)
+    c = res.cells
+    files.write_vtu(
+        stage.path("cells.vtu"),
+        c.points,
+        c.hexes,
+        c.wedges,
+        {
+            "layer": (c.hex_layer, c.wedge_layer),
+            "partition": (c.hex_partition, c.wedge_partition),
+            "is_prism": (np.zeros(len(c.hexes), np.int64), np.ones(len(c.wedges), np.int64)),
+        },
+    )
+    if res.graph is not None:
+        g = res.graph
+        files.write_json(stage.path("lattice.json"), files.lattice_json(g.nodes, g.struts, g.radii, g.radii_ends, cfg.units.value))
+    if res.stl_mesh is not None:
+        from .mesh_out.stl import write_mesh
+
+        write_mesh(res.stl_mesh, stage.path(stl_name), cfg.units.value)
+        if stl_name == "lattice.stl":
+            write_mesh(res.stl_mesh, stage.path("lattice.3mf"), cfg.units.value)
+    if res.solid is not None:
+        from .cad.export import check_step, write_step
+
+        write_step(res.solid.shape, stage.path(step_name), cfg.units.value)
+        chk = check_step(stage.path(step_name), res.solid.volume)
+        res.report.setdefault("brep", {})["step_reimport"] = chk
+        if not chk["ok"]:
+            from .errors import ExportError
+
+            raise ExportError(f"{step_name} did not re-import as one valid solid of the same volume ({chk})")
+    files.write_json(stage.path("report.json"), res.report)
+
+
+def run(
+    surface_input, cfg: Config, out_dir: str | os.PathLike | None, until: Stage = Stage.LATTICE, progress=None, figures: bool = True
+) -> Result:
+    """Run the pipeline up to ``until`` and write its files (and PNG figures) into ``out_dir`` (None: nothing written)."""
+    until = Stage(until)
+    cfg.validate()
+    stage = Staging(out_dir) if out_dir is not None else None
+    try:
+        report: dict = {"config": {k: (v.value if isinstance(v, Enum) else v) for k, v in cfg.__dict__.items()}}
+        with _timed(report, "read"):
+            surface, repairs = prepare(surface_input, cfg)
+        res = mesh_stage(surface, repairs, cfg, report)
+        if until is not Stage.MESH:
+            graph_stage(res)
+            if cfg.target_density is not None and until is Stage.LATTICE:
+                solve_density(res, cfg.target_density)
+        if until is Stage.LATTICE:
+            solid_stage(res, progress)
+        if stage is not None:
+            write_outputs(res, stage)
+            if figures:
+                from .report.figures import write_figures
+
+                with _timed(report, "figures"):
+                    write_figures(res, stage.tmp)
+            res.files = stage.commit()
+        return res
+    except BaseException:
+        if stage is not None:
+            stage.abort()
+        raise

@@ -1,0 +1,183 @@
+"""PNG figures in the spirit of the thesis's: partitions, flattened grid, mesh, offset, lattice, histograms."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
+
+from ..mesh.quality import quad_skew_aspect, side_lengths  # noqa: E402
+
+_CMAP = "cividis"  # reads in greyscale
+
+
+def _axes3d(fig, pos=111, title=""):
+    ax = fig.add_subplot(pos, projection="3d")
+    ax.set_title(title, fontsize=11)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z")
+    return ax
+
+
+def _equal(ax, pts: np.ndarray) -> None:
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    c = 0.5 * (lo + hi)
+    r = 0.5 * max(float((hi - lo).max()), 1e-12)
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_box_aspect((1, 1, 1))
+
+
+def _view(ax, normal_hint: np.ndarray | None) -> None:
+    if normal_hint is None:
+        ax.view_init(elev=28, azim=-60)
+        return
+    n = normal_hint / (np.linalg.norm(normal_hint) or 1.0)
+    ax.view_init(elev=float(np.degrees(np.arcsin(np.clip(n[2], -1, 1)))) * 0.6 + 20, azim=float(np.degrees(np.arctan2(n[1], n[0]))) - 40)
+
+
+def partitions_png(surface, labels: np.ndarray, path) -> None:
+    fig = plt.figure(figsize=(7, 6), dpi=130)
+    ax = _axes3d(fig, title=f"Partitions ({labels.max() + 1})")
+    cmap = plt.get_cmap("tab20")
+    colors = cmap(labels % 20)
+    pc = Poly3DCollection(surface.vertices[surface.faces], facecolors=colors, edgecolors=(0, 0, 0, 0.15), linewidths=0.2)
+    ax.add_collection3d(pc)
+    _equal(ax, surface.vertices)
+    _view(ax, surface.offset_normals.mean(axis=0))
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
+    fig = plt.figure(figsize=(7, 6), dpi=130)
+    ax = _axes3d(fig, title=f"{title}: {len(mesh.quads)} quads, {len(mesh.tris)} triangles")
+    polys = [mesh.points[q] for q in mesh.quads] + [mesh.points[t] for t in mesh.tris]
+    colors = ["#d9d9d9"] * len(mesh.quads) + ["#e6550d"] * len(mesh.tris)
+    ax.add_collection3d(Poly3DCollection(polys, facecolors=colors, edgecolors="#252525", linewidths=0.3))
+    _equal(ax, mesh.points)
+    _view(ax, None)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def offset_png(mesh, offset_points: np.ndarray, path) -> None:
+    fig = plt.figure(figsize=(7, 6), dpi=130)
+    ax = _axes3d(fig, title="Surface mesh (grey) and offset mesh (blue)")
+    polys = [mesh.points[q] for q in mesh.quads] + [mesh.points[t] for t in mesh.tris]
+    opolys = [offset_points[q] for q in mesh.quads] + [offset_points[t] for t in mesh.tris]
+    ax.add_collection3d(Poly3DCollection(polys, facecolors="#bdbdbd", edgecolors="#525252", linewidths=0.2, alpha=0.9))
+    ax.add_collection3d(Poly3DCollection(opolys, facecolors=(0.2, 0.4, 0.8, 0.25), edgecolors=(0.1, 0.2, 0.6, 0.6), linewidths=0.2))
+    _equal(ax, np.vstack([mesh.points, offset_points]))
+    _view(ax, None)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def flattened_png(patch, path, title="Flattened partition with the grid") -> None:
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=130)
+    uv = patch.uv_vertices
+    ax.triplot(uv[:, 0], uv[:, 1], patch.uv_faces, color="#969696", linewidth=0.4)
+    if len(patch.grid_uv):
+        ax.plot(patch.grid_uv[:, 0], patch.grid_uv[:, 1], "o", ms=2.2, color="#d62728", label="grid vertices kept")
+    if len(patch.node_uv):
+        ax.plot(patch.node_uv[:, 0], patch.node_uv[:, 1], "s", ms=3, color="#1f77b4", label="shared boundary nodes")
+    ax.set_aspect("equal")
+    ax.set_xlabel("u")
+    ax.set_ylabel("v")
+    ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def lattice_png(graph, path, title="Lattice") -> None:
+    fig = plt.figure(figsize=(8, 7), dpi=130)
+    ax = _axes3d(fig, title=f"{title}: {len(graph.nodes)} nodes, {len(graph.struts)} struts")
+    seg = graph.nodes[graph.struts]
+    h = graph.height[graph.struts].mean(axis=1)
+    lw = 0.4 + 2.0 * graph.radii / max(float(graph.radii.max()), 1e-12)
+    lc = Line3DCollection(seg, colors=plt.get_cmap(_CMAP)(0.15 + 0.7 * h), linewidths=lw)
+    ax.add_collection3d(lc)
+    _equal(ax, graph.nodes)
+    _view(ax, None)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def histograms_png(mesh, offset_points: np.ndarray, cell_size: float, distance: float, path) -> None:
+    skew, ar = quad_skew_aspect(mesh.points[mesh.quads])
+    sides = side_lengths(mesh.points, mesh.quads).ravel() / cell_size
+    dist = np.linalg.norm(offset_points - mesh.points, axis=1) / distance
+    fig, axs = plt.subplots(2, 2, figsize=(9, 7), dpi=130)
+    for ax, data, label in (
+        (axs[0, 0], skew, "quad skew (degrees, eq 4-1)"),
+        (axs[0, 1], ar, "quad aspect ratio (eq 4-6)"),
+        (axs[1, 0], sides, "side length / L"),
+        (axs[1, 1], dist, "corner-to-corner offset / D"),
+    ):
+        data = np.asarray(data, dtype=np.float64)
+        data = data[np.isfinite(data)]
+        lo, hi = (float(data.min()), float(data.max())) if data.size else (0.0, 1.0)
+        pad = max(1e-9 * max(abs(lo), 1.0), 0.0) if hi - lo < 1e-9 * max(abs(lo), 1.0) else 0.0
+        ax.hist(data, bins=40, range=(lo - pad, hi + pad), color="#4d4d4d")
+        ax.set_xlabel(label)
+        ax.set_ylabel("count")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def sweep_plot(rows: list[dict], path) -> None:
+    d = [r["strut_diameter"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), dpi=130)
+    ax.plot(d, [r["relative_density"] for r in rows], "o-", color="#252525", label="relative density")
+    ax.set_xlabel("strut diameter")
+    ax.set_ylabel("relative density")
+    ax2 = ax.twinx()
+    ax2.plot(d, [r["volume"] for r in rows], "s--", color="#969696", label="volume")
+    ax2.set_ylabel("volume")
+    fig.legend(loc="upper left", bbox_to_anchor=(0.12, 0.88))
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def write_figures(res, out_dir) -> list[Path]:
+    """All figures of a finished run into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    p = out / "partitions.png"
+    partitions_png(res.surface, res.mesh.partitions.labels, p)
+    paths.append(p)
+    largest = max(range(len(res.mesh.patches)), key=lambda k: len(res.mesh.patches[k].grid_uv))
+    p = out / "flattened.png"
+    flattened_png(res.mesh.patches[largest], p, f"Partition {largest} flattened, grid side {res.config.cell_size:g}")
+    paths.append(p)
+    p = out / "mesh.png"
+    mesh_png(res.mesh, p)
+    paths.append(p)
+    p = out / "offset.png"
+    offset_png(res.mesh, res.offsets.layers[-1], p)
+    paths.append(p)
+    p = out / "histograms.png"
+    histograms_png(res.mesh, res.offsets.layers[0], res.config.cell_size, res.config.offset, p)
+    paths.append(p)
+    if res.graph is not None and len(res.graph.radii):
+        p = out / "lattice.png"
+        lattice_png(res.graph, p, f"Lattice '{res.template.name}'")
+        paths.append(p)
+    return paths
