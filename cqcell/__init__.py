@@ -24,6 +24,13 @@ def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", stru
     return _lattice(surface, cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
 
 
+def register_workplane_plugin() -> None:
+    """Add ``cq.Workplane.cqcellLattice``; importing :mod:`cqcell.api` does the same."""
+    from .api import register_workplane_plugin as _register
+
+    _register()
+
+
 def sweep(surface, cell_size: float, offset: float, diameters, **options):
     """Yield one result per strut diameter from one mesh; see :func:`cqcell.sweep.sweep`."""
     from .sweep import sweep as _sweep
@@ -33,5 +40,6 @@ def sweep(surface, cell_size: float, offset: float, diameters, **options):
 
 __all__ = [
     "CadError", "Config", "CqcellError", "ExportError", "Flattening", "InputError", "MeshError", "NodeMode",
-    "OffsetError", "OffsetMethod", "ReadError", "TemplateError", "Units", "lattice", "sweep", "__version__",
+    "OffsetError", "OffsetMethod", "ReadError", "TemplateError", "Units", "lattice", "register_workplane_plugin", "sweep",
+    "__version__",
 ]

@@ -196,6 +196,24 @@ def check_mesh(mesh: trimesh.Trimesh) -> MeshCheck:
     )
 
 
+def stl_bytes(vertices: np.ndarray, faces: np.ndarray, header: bytes = b"cqcell lattice") -> bytes:
+    """Binary STL whose facet normals are computed from the float32 vertices it stores.
+
+    Normals from the float64 mesh disagree with the stored float32 corners on
+    tiny facets, and slicers and admesh then "fix" them; computing them from
+    the rounded corners, in float32 as readers do, leaves nothing to fix.
+    """
+    v = np.asarray(vertices, dtype=np.float32)
+    tri = v[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+    rec = np.zeros(len(faces), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["n"] = n
+    rec["v"] = tri
+    return header.ljust(80, b" ")[:80] + np.uint32(len(faces)).tobytes() + rec.tobytes()
+
+
 def write_mesh(mesh: trimesh.Trimesh, path: str | os.PathLike, units: str = "mm") -> None:
     """Write STL (binary) or 3MF atomically, after checking the mesh."""
     check = check_mesh(mesh)
@@ -204,8 +222,11 @@ def write_mesh(mesh: trimesh.Trimesh, path: str | os.PathLike, units: str = "mm"
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     kind = path.suffix.lower().lstrip(".")
-    if kind == "3mf":
-        mesh.units = "millimeters" if units == "mm" else "inches"
-    data = mesh.export(file_type=kind)
+    if kind == "stl":
+        data = stl_bytes(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    else:
+        if kind == "3mf":
+            mesh.units = "millimeters" if units == "mm" else "inches"
+        data = mesh.export(file_type=kind)
     tmp.write_bytes(data if isinstance(data, bytes) else data.encode())
     os.replace(tmp, path)

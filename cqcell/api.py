@@ -1,0 +1,75 @@
+"""The Python API: ``cqcell.lattice(surface, cell_size=..., offset=..., cell=..., strut_diameter=...)``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+from .pipeline import Stage, run
+
+
+def _triangles(surface):
+    """Accept a path, an (f, 3, 3) array, a trimesh, or CadQuery shapes/Workplanes."""
+    if isinstance(surface, (str, bytes)) or hasattr(surface, "__fspath__"):
+        return surface
+    if hasattr(surface, "vertices") and hasattr(surface, "faces") and not callable(surface.faces):
+        return np.asarray(surface.vertices)[np.asarray(surface.faces)]
+    if isinstance(surface, np.ndarray):
+        return surface
+    from .cad.editor import triangles_from_shapes
+
+    vals = surface.vals() if hasattr(surface, "vals") else (surface if isinstance(surface, (list, tuple)) else [surface])
+    return triangles_from_shapes(vals)
+
+
+def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", strut_diameter: float | None = None, out_dir=None, **options):
+    """Build a conformal lattice on a surface.
+
+    Parameters
+    ----------
+    surface : path, (f, 3, 3) array, trimesh.Trimesh, cq.Workplane or cq.Shape
+        The surface; its normals (or the faces' normals) give the offset side.
+    cell_size, offset : float
+        Element side L and layer thickness D, model units.
+    cell : str
+        Unit-cell template name.
+    strut_diameter : float or None
+        Constant diameter; 12 % of ``cell_size`` when None.
+    out_dir : path or None
+        Also write the files of ``cqcell run`` there.
+    **options
+        Any other :class:`cqcell.Config` field (``layers``, ``flip``, ``strut_grading``, ``stl_only``, ...).
+
+    Returns
+    -------
+    cqcell.cad.editor.LatticeWorkplane
+        A ``cq.Workplane`` with the fused solid (``show_object`` it), plus
+        ``.assembly``, ``.surface_mesh``, ``.graph``, ``.stl_mesh`` and ``.report``.
+    """
+    from .cad.editor import make_workplane
+
+    grading = options.pop("strut_grading", None)
+    cfg = Config(cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter,
+                 strut_grading=grading if isinstance(grading, str) else None, **options)
+    if callable(grading):
+        from .lattice.diameter import assign_radii
+        from .pipeline import graph_stage, mesh_stage, prepare, solid_stage
+
+        surf, rep = prepare(_triangles(surface), cfg)
+        res = mesh_stage(surf, rep, cfg, {})
+        graph_stage(res, grading=grading)
+        assign_radii(res.graph, grading, cfg.diameter, cfg.layers)
+        solid_stage(res)
+    else:
+        res = run(_triangles(surface), cfg, out_dir, until=Stage.LATTICE, figures=out_dir is not None)
+    return make_workplane(res)
+
+
+def register_workplane_plugin() -> None:
+    """Make ``cq.Workplane().cqcellLattice(...)`` available."""
+    from .cad.editor import register_plugin
+
+    register_plugin(lattice)
+
+
+register_workplane_plugin()

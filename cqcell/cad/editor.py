@@ -1,0 +1,95 @@
+"""CadQuery objects for scripts and CQ-editor: the lattice as a Workplane, an Assembly by layer, and a Workplane plugin."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import cadquery as cq
+import numpy as np
+
+from .solids import compound, strut_solid
+
+
+class LatticeWorkplane(cq.Workplane):
+    """A ``cq.Workplane`` holding the fused lattice solid, plus the arrays that made it.
+
+    ``show_object(result)`` shows the solid; ``result.assembly`` groups the
+    struts by layer; ``result.surface_mesh``, ``result.offset_points``,
+    ``result.graph`` and ``result.stl_mesh`` hold the intermediate stages.
+    """
+
+    pipeline = None  # cqcell.pipeline.Result
+    assembly: cq.Assembly | None = None
+
+    @property
+    def surface_mesh(self):
+        return None if self.pipeline is None else self.pipeline.mesh
+
+    @property
+    def offset_points(self):
+        return None if self.pipeline is None else self.pipeline.offsets.layers
+
+    @property
+    def graph(self):
+        return None if self.pipeline is None else self.pipeline.graph
+
+    @property
+    def stl_mesh(self):
+        return None if self.pipeline is None else self.pipeline.stl_mesh
+
+    @property
+    def report(self) -> dict:
+        return {} if self.pipeline is None else self.pipeline.report
+
+
+def triangles_from_shapes(shapes, tolerance: float | None = None) -> np.ndarray:
+    """Tessellate CadQuery faces, shells or solids into (f, 3, 3) triangles wound to their face normals."""
+    tris = []
+    for s in shapes:
+        shape = s if isinstance(s, cq.Shape) else cq.Shape.cast(s)
+        bb = shape.BoundingBox()
+        tol = tolerance if tolerance is not None else 1e-3 * max(bb.DiagonalLength, 1e-9)
+        verts, faces = shape.tessellate(tol, 0.2)
+        v = np.array([p.toTuple() for p in verts])
+        if len(faces):
+            tris.append(v[np.array(faces)])
+    if not tris:
+        raise ValueError("no faces to build a lattice on")
+    return np.concatenate(tris)
+
+
+def make_workplane(result) -> LatticeWorkplane:
+    """Wrap a pipeline result: the solid when it was built, else nothing on the stack."""
+    objs = [cq.Shape.cast(result.solid.shape)] if result.solid is not None else []
+    wp = LatticeWorkplane(obj=None)
+    wp.objects = objs
+    wp.pipeline = result
+    wp.assembly = assembly_by_layer(result.graph) if result.graph is not None else None
+    return wp
+
+
+def assembly_by_layer(graph, max_struts: int = 20000) -> cq.Assembly:
+    """Unfused strut cylinders grouped by cell layer, one part per layer, coloured by layer."""
+    asm = cq.Assembly(name="cqcell_lattice")
+    layers = np.unique(graph.layer)
+    colors = ["steelblue", "darkorange", "seagreen", "firebrick", "slateblue", "goldenrod"]
+    for k in layers.tolist():
+        idx = np.flatnonzero(graph.layer == k)[:max_struts]
+        solids = [strut_solid(graph.nodes[a], graph.nodes[b], r0, r1) for (a, b), (r0, r1) in zip(graph.struts[idx], graph.radii_ends[idx])]
+        asm.add(cq.Shape.cast(compound(solids)), name=f"layer_{k}", color=cq.Color(colors[k % len(colors)]))
+    return asm
+
+
+def register_plugin(runner: Callable) -> None:
+    """Add ``cq.Workplane.cqcellLattice(cell_size, offset, ...)``, as CadQuery documents plugins.
+
+    It builds the lattice on the faces, shells or solids on the stack and puts
+    the fused lattice solid on a new stack entry.
+    """
+
+    def cqcellLattice(self, cell_size: float, offset: float, cell: str = "thesis", strut_diameter: float | None = None, tolerance: float | None = None, **options):
+        tris = triangles_from_shapes(self.vals(), tolerance)
+        res = runner(tris, cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
+        return self.newObject(res.vals())
+
+    cq.Workplane.cqcellLattice = cqcellLattice

@@ -1,0 +1,74 @@
+"""Shared fixtures: STL writers for hand-made inputs, the thesis tables, and the --runslow switch."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+TABLES = SHARED / "reference" / "thesis_tables.json"
+MODELS = SHARED / "models"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--runslow", action="store_true", default=False, help="run thesis-scale tests")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--runslow"):
+        return
+    skip = pytest.mark.skip(reason="slow (thesis scale); run with --runslow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+def write_binary_stl(path: Path, tris: np.ndarray, header: bytes = b"cqcell test", count: int | None = None) -> Path:
+    tris = np.asarray(tris, dtype=np.float32)
+    rec = np.zeros(len(tris), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["v"] = tris
+    n = len(tris) if count is None else count
+    path.write_bytes(header.ljust(80, b" ")[:80] + struct.pack("<I", n) + rec.tobytes())
+    return path
+
+
+def write_ascii_stl(path: Path, tris: np.ndarray) -> Path:
+    lines = ["solid test"]
+    for t in tris:
+        lines += ["facet normal 0 0 0", " outer loop"] + [f"  vertex {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in t] + [" endloop", "endfacet"]
+    lines.append("endsolid test")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def grid_tris(nx: int = 4, ny: int = 3, size: float = 1.0, z=lambda x, y: 0.0 * x) -> np.ndarray:
+    """A square-grid height field, two triangles per cell, normals up."""
+    xs, ys = np.meshgrid(np.linspace(0, size * nx, nx + 1), np.linspace(0, size * ny, ny + 1), indexing="ij")
+    p = np.stack([xs, ys, z(xs, ys)], -1)
+    tris = []
+    for i in range(nx):
+        for j in range(ny):
+            a, b, c, d = p[i, j], p[i + 1, j], p[i + 1, j + 1], p[i, j + 1]
+            tris += [[a, b, c], [a, c, d]]
+    return np.array(tris)
+
+
+@pytest.fixture(scope="session")
+def thesis() -> dict:
+    return json.loads(TABLES.read_text())
+
+
+@pytest.fixture
+def cli(tmp_path):
+    """Run the CLI in-process; returns (status, stdout, stderr)."""
+    from cqcell.cli import main
+
+    def run(*argv, capsys=None):
+        return main([str(a) for a in argv])
+
+    return run

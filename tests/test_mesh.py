@@ -1,0 +1,91 @@
+"""The surface mesh on the eight thesis examples and on real models (thesis §3.3-3.6, Table 5-1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cqcell.config import Flattening
+from cqcell.mesh.build import build_surface_mesh
+from cqcell.mesh.flatten import flatten, signed_areas
+from cqcell.mesh.partition import is_disk, partition
+from cqcell.mesh.quality import mesh_area, quad_skew_aspect, side_lengths, triangulate_elements
+from cqcell.shapes import EXAMPLES, conic, half_cylinder, hemisphere
+from cqcell.surface.load import load_surface, surface_from_triangles
+from cqcell.surface.sampling import sample
+
+from .conftest import MODELS
+
+NAMES = list(EXAMPLES)
+
+
+def _mesh(example):
+    s, _ = surface_from_triangles(EXAMPLES[example["name"]]())
+    inp = example["inputs"]
+    smp = sample(s, inp["sample_length"])
+    return s, smp, build_surface_mesh(s, smp, inp["element_side"], inp["angle_criterion_rad"])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_thesis_example_targets(thesis, name):
+    ex = next(e for e in thesis["examples"] if e["name"] == name)
+    s, smp, m = _mesh(ex)
+    L = ex["inputs"]["element_side"]
+    c = m.conformity()
+    assert c == {k: 0 for k in c}, c
+    # Coverage: area and distance of every sample from the mesh.
+    assert mesh_area(m.points, m.quads, m.tris) >= 0.95 * s.area
+    import igl
+
+    d2, _, _ = igl.point_mesh_squared_distance(smp.points, m.points, triangulate_elements(m.quads, m.tris))
+    assert np.sqrt(d2.max()) <= 0.5 * L
+    # Square-ness no worse than the thesis (Table 5-1), mean side within 3 % of L.
+    skew, ar = quad_skew_aspect(m.points[m.quads])
+    th = ex["mesh"]
+    pct = len(m.tris) / (len(m.tris) + len(m.quads))
+    assert pct <= th["tris"] / (th["tris"] + th["quads"]) + 1e-12
+    assert skew.mean() <= th["skew"]["mean"]
+    assert ar.mean() <= th["aspect_ratio"]["mean"]
+    assert abs(side_lengths(m.points, m.quads).mean() / L - 1) <= 0.03
+
+
+def test_elements_wound_to_the_stl_normal():
+    s, _ = surface_from_triangles(hemisphere())
+    m = build_surface_mesh(s, None, 0.11, 1.2)
+    for el in (m.quads, m.tris):
+        p = m.points[el]
+        n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        assert np.all(np.einsum("ij,ij->i", n, p.mean(axis=1)) > 0)  # outward, like the STL
+
+
+def test_closed_surfaces_partition_into_disks():
+    for make, crit in ((conic, 1.3), (hemisphere, 1.2)):
+        s, _ = surface_from_triangles(make())
+        parts = partition(s, crit)
+        assert parts.count >= 2
+        for p in range(parts.count):
+            assert is_disk(s.faces[parts.faces_of(p)])
+
+
+@pytest.mark.parametrize("method", list(Flattening))
+def test_flattening_keeps_lengths_on_a_developable_patch(method):
+    s, _ = surface_from_triangles(half_cylinder())
+    sel = np.flatnonzero(s.normals[:, 2] > 0.5)  # a 120 degree strip, developable
+    faces = s.faces[sel]
+    verts, local = np.unique(faces, return_inverse=True)
+    V, F = s.vertices[verts], local.reshape(-1, 3)
+    uv = flatten(V, F, method)
+    assert np.all(signed_areas(uv, F) > 0)
+    e3 = np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1)
+    e2 = np.linalg.norm(uv[F[:, 1]] - uv[F[:, 0]], axis=1)
+    assert np.max(np.abs(e2 / e3 - 1)) < 0.02
+
+
+@pytest.mark.parametrize("name", ["fandisk", "torus", "capsule"])
+def test_real_models_conform(name):
+    s, _ = load_surface(MODELS / f"{name}.stl")
+    L = float(np.ptp(s.vertices, axis=0).max()) / 20
+    m = build_surface_mesh(s, None, L, 0.8)
+    c = m.conformity()
+    assert c == {k: 0 for k in c}, c
+    assert mesh_area(m.points, m.quads, m.tris) >= 0.95 * s.area
