@@ -39,7 +39,21 @@ def sweep(surface, cell_size: float, offset: float, diameters, **options):
 
 
 __all__ = [
-    "CadError", "Config", "CqcellError", "ExportError", "Flattening", "InputError", "MeshError", "NodeMode",
-    "OffsetError", "OffsetMethod", "ReadError", "TemplateError", "Units", "lattice", "register_workplane_plugin", "sweep",
+    "CadError",
+    "Config",
+    "CqcellError",
+    "ExportError",
+    "Flattening",
+    "InputError",
+    "MeshError",
+    "NodeMode",
+    "OffsetError",
+    "OffsetMethod",
+    "ReadError",
+    "TemplateError",
+    "Units",
+    "lattice",
+    "register_workplane_plugin",
+    "sweep",
     "__version__",
 ]

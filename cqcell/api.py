@@ -49,11 +49,17 @@ def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", stru
     from .cad.editor import make_workplane
 
     grading = options.pop("strut_grading", None)
-    cfg = Config(cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter,
-                 strut_grading=grading if isinstance(grading, str) else None, **options)
+    cfg = Config(
+        cell_size=cell_size,
+        offset=offset,
+        cell=cell,
+        strut_diameter=strut_diameter,
+        strut_grading=grading if isinstance(grading, str) else None,
+        **options,
+    )
     if callable(grading):
-        from .lattice.diameter import assign_radii
         from .pipeline import graph_stage, mesh_stage, prepare, solid_stage
+        from .truss.diameter import assign_radii
 
         surf, rep = prepare(_triangles(surface), cfg)
         res = mesh_stage(surf, rep, cfg, {})

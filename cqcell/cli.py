@@ -37,13 +37,31 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     p.add_argument("surface", help="input surface as STL (binary or ASCII); normals give the offset side")
     g = p.add_argument_group("surface mesh")
     g.add_argument("--cell-size", type=float, metavar="L", help="target element side length, in model units (required)")
-    g.add_argument("--angle-criterion", type=float, metavar="RAD", help="largest angle between a face normal and its partition's seed normal, radians (default 0.87)")
+    g.add_argument(
+        "--angle-criterion",
+        type=float,
+        metavar="RAD",
+        help="largest angle between a face normal and its partition's seed normal, radians (default 0.87)",
+    )
     s = g.add_mutually_exclusive_group()
-    s.add_argument("--sample-length", type=float, metavar="S", help="sampling increment, model units (default: largest extent / sampling criterion)")
-    s.add_argument("--sampling-criterion", type=float, metavar="N", help="largest bounding-box extent divided by N gives the increment (default 50)")
-    g.add_argument("--flattening", choices=[e.value for e in Flattening], help="partition flattening: arap (default), lscm or the thesis's unfold")
-    g.add_argument("--snap-to-samples", action="store_true", default=None, help="move grid nodes to their nearest sample as the thesis does (default off)")
-    g.add_argument("--weld-tolerance", type=float, metavar="TOL", help="vertex weld distance relative to the bounding-box diagonal (default 1e-7)")
+    s.add_argument(
+        "--sample-length", type=float, metavar="S", help="sampling increment, model units (default: largest extent / sampling criterion)"
+    )
+    s.add_argument(
+        "--sampling-criterion", type=float, metavar="N", help="largest bounding-box extent divided by N gives the increment (default 50)"
+    )
+    g.add_argument(
+        "--flattening", choices=[e.value for e in Flattening], help="partition flattening: arap (default), lscm or the thesis's unfold"
+    )
+    g.add_argument(
+        "--snap-to-samples",
+        action="store_true",
+        default=None,
+        help="move grid nodes to their nearest sample as the thesis does (default off)",
+    )
+    g.add_argument(
+        "--weld-tolerance", type=float, metavar="TOL", help="vertex weld distance relative to the bounding-box diagonal (default 1e-7)"
+    )
     o = p.add_argument_group("offset and cells")
     o.add_argument("--offset", type=float, metavar="D", help="layer thickness D, model units (required)")
     o.add_argument("--offset-method", choices=[e.value for e in OffsetMethod], help="fast per-vertex (default) or the point-cloud method")
@@ -54,10 +72,16 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     lt.add_argument("--cell", metavar="NAME", help="unit cell template (default thesis; 'cqcell cells' lists them)")
     lt.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
     if sweep:
-        lt.add_argument("--strut-diameter", required=True, metavar="A:B:N", help="diameters to sweep, start:stop:count or a comma list, model units")
+        lt.add_argument(
+            "--strut-diameter", required=True, metavar="A:B:N", help="diameters to sweep, start:stop:count or a comma list, model units"
+        )
     else:
         lt.add_argument("--strut-diameter", type=float, metavar="d", help="strut diameter, model units (default 12%% of the cell size)")
-        lt.add_argument("--strut-grading", metavar="SPEC", help="graded diameter: linear:D_IN:D_OUT, layers:D1,D2,... or an expression of x, y, z, h such as '0.01 + 0.005*h'")
+        lt.add_argument(
+            "--strut-grading",
+            metavar="SPEC",
+            help="graded diameter: linear:D_IN:D_OUT, layers:D1,D2,... or an expression of x, y, z, h such as '0.01 + 0.005*h'",
+        )
         lt.add_argument("--target-density", type=float, metavar="RHO", help="solve for the diameter giving this relative density (0-1)")
     lt.add_argument("--nodes", choices=[e.value for e in NodeMode], help="spheres at nodes (default sphere) or none")
     lt.add_argument("--node-scale", type=float, metavar="K", help="smallest node sphere radius over the largest strut radius (default 1.3)")
@@ -68,7 +92,8 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--segments", type=_positive_int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
     out.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes for the B-rep fuse (default 2)")
     p.add_argument("--config", metavar="FILE.toml", help="read parameters from a TOML file; flags override it")
-    p.add_argument("-q", "--quiet", action="store_true", help="print errors and warnings only")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success (errors and warnings still go to stderr)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log each stage on stderr")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,12 +115,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _FLAG_TO_FIELD = {
-    "cell_size": "cell_size", "offset": "offset", "angle_criterion": "angle_criterion", "sample_length": "sample_length",
-    "sampling_criterion": "sampling_criterion", "layers": "layers", "flip": "flip", "cell": "cell",
-    "strut_diameter": "strut_diameter", "strut_grading": "strut_grading", "target_density": "target_density",
-    "offset_method": "offset_method", "flattening": "flattening", "snap_to_samples": "snap_to_samples",
-    "weld_tolerance": "weld_tolerance", "nodes": "nodes", "node_scale": "node_scale", "units": "units",
-    "templates": "templates", "max_cells": "max_cells", "stl_only": "stl_only", "segments": "segments", "workers": "workers",
+    "cell_size": "cell_size",
+    "offset": "offset",
+    "angle_criterion": "angle_criterion",
+    "sample_length": "sample_length",
+    "sampling_criterion": "sampling_criterion",
+    "layers": "layers",
+    "flip": "flip",
+    "cell": "cell",
+    "strut_diameter": "strut_diameter",
+    "strut_grading": "strut_grading",
+    "target_density": "target_density",
+    "offset_method": "offset_method",
+    "flattening": "flattening",
+    "snap_to_samples": "snap_to_samples",
+    "weld_tolerance": "weld_tolerance",
+    "nodes": "nodes",
+    "node_scale": "node_scale",
+    "units": "units",
+    "templates": "templates",
+    "max_cells": "max_cells",
+    "stl_only": "stl_only",
+    "segments": "segments",
+    "workers": "workers",
 }
 
 
@@ -133,14 +175,13 @@ def parse_sweep(text: str) -> list[float]:
     return values
 
 
-def _setup_logging(quiet: bool) -> None:
+def _setup_logging(verbose: bool) -> None:
     root = logging.getLogger("cqcell")
     root.handlers[:] = []
     h = logging.StreamHandler(sys.stderr)
     h.setFormatter(_Formatter())
     root.addHandler(h)
-    root.setLevel(logging.WARNING if quiet else logging.INFO)
-    root.propagate = False
+    root.setLevel(logging.INFO if verbose else logging.WARNING)
 
 
 class _Formatter(logging.Formatter):
@@ -177,13 +218,17 @@ def _print_summary(res, quiet: bool) -> None:
 
     print(table_4_4(res.report["mesh"], res.config.cell_size))
     off = res.report["offset"]["layers"][0]
-    print(f"offset D {off['desired']:g}: corner distance mean {off['corner_distance']['mean']:.6g} "
-          f"(min {off['corner_distance']['min']:.6g}, max {off['corner_distance']['max']:.6g}); "
-          f"nearest to surface {off['surface_distance']['min']:.6g}")
+    print(
+        f"offset D {off['desired']:g}: corner distance mean {off['corner_distance']['mean']:.6g} "
+        f"(min {off['corner_distance']['min']:.6g}, max {off['corner_distance']['max']:.6g}); "
+        f"nearest to surface {off['surface_distance']['min']:.6g}"
+    )
     if "lattice" in res.report:
         lt = res.report["lattice"]
-        print(f"lattice '{lt['cell']}': {lt['nodes']} nodes, {lt['struts']} struts, relative density "
-              f"{lt.get('relative_density_measured', lt['relative_density_estimate']):.4f}")
+        print(
+            f"lattice '{lt['cell']}': {lt['nodes']} nodes, {lt['struts']} struts, relative density "
+            f"{lt.get('relative_density_measured', lt['relative_density_estimate']):.4f}"
+        )
     for name in sorted(res.files):
         print(f"wrote {res.files[name]}")
 
@@ -232,7 +277,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_cells(args) -> int:
-    from .lattice.templates import load_library
+    from .truss.templates import load_library
 
     lib = load_library(args.templates)
     width = max(len(n) for n in lib)
@@ -249,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return 2
-        _setup_logging(getattr(args, "quiet", False))
+        _setup_logging(getattr(args, "verbose", False))
         if args.command == "run":
             return _cmd_job(args, "lattice")
         if args.command == "mesh":

@@ -12,14 +12,14 @@ from typing import Any
 from .errors import InputError
 
 
-class OffsetMethod(str, enum.Enum):
+class OffsetMethod(enum.StrEnum):
     """How the offset surface is computed (thesis §3.7)."""
 
     FAST = "fast"
     POINTCLOUD = "pointcloud"
 
 
-class Flattening(str, enum.Enum):
+class Flattening(enum.StrEnum):
     """How a partition is flattened (thesis §3.4 or a modern parameterisation)."""
 
     UNFOLD = "unfold"  # the thesis's circle-intersection unfolding
@@ -27,14 +27,14 @@ class Flattening(str, enum.Enum):
     ARAP = "arap"  # as-rigid-as-possible, started from LSCM
 
 
-class NodeMode(str, enum.Enum):
+class NodeMode(enum.StrEnum):
     """Spheres at lattice nodes."""
 
     SPHERE = "sphere"
     NONE = "none"
 
 
-class Units(str, enum.Enum):
+class Units(enum.StrEnum):
     MM = "mm"
     INCH = "inch"
 
@@ -180,8 +180,6 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     for key, value in raw.items():
         name = key.replace("-", "_")
         if name not in known:
-            raise InputError(
-                f"{path}: unknown key '{key}'; known keys are {', '.join(sorted(k.replace('_', '-') for k in known))}"
-            )
+            raise InputError(f"{path}: unknown key '{key}'; known keys are {', '.join(sorted(k.replace('_', '-') for k in known))}")
         out[name] = value
     return out

@@ -14,7 +14,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +24,6 @@ from scipy.sparse.csgraph import connected_components
 from .cells import Cells, build_cells
 from .config import Config, NodeMode
 from .errors import InputError, ResourceError
-from .lattice.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
-from .lattice.graph import LatticeGraph, build_graph, check_graph, clearance
-from .lattice.nodes import node_radii
-from .lattice.templates import Template, get_template
 from .mesh.build import SurfaceMesh, build_surface_mesh
 from .mesh_out import files
 from .offset.layers import OffsetLayers, offset_layers
@@ -36,11 +32,15 @@ from .surface.load import load_surface, surface_from_triangles
 from .surface.repair import RepairReport
 from .surface.sampling import Samples, estimate_sample_count, sample
 from .surface.topology import Surface
+from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
+from .truss.graph import LatticeGraph, build_graph, check_graph, clearance
+from .truss.nodes import node_radii
+from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
 
 
-class Stage(str, Enum):
+class Stage(StrEnum):
     MESH = "mesh"  # surface mesh, offset and cells
     GRAPH = "graph"  # plus the lattice graph
     LATTICE = "lattice"  # plus STL (and STEP unless stl_only)
@@ -90,8 +90,8 @@ def _check_single_body(surface: Surface) -> None:
         )
 
 
-def _guard_resources(surface: Surface, cfg: Config, increment: float) -> dict:
-    """Estimate cells, samples and memory before the expensive stages; refuse what cannot fit."""
+def _guard_cells(surface: Surface, cfg: Config) -> int:
+    """Refuse surfaces smaller than a cell, and jobs above ``max_cells``, before any work."""
     L = cfg.cell_size
     extent = float(np.max(surface.bbox[1] - surface.bbox[0]))
     if extent < L or surface.area < L * L:
@@ -105,6 +105,12 @@ def _guard_resources(surface: Surface, cfg: Config, increment: float) -> dict:
             f"about {est_cells:,} cells would be built (limit --max-cells {cfg.max_cells:,}); "
             f"use a --cell-size of at least {L * np.sqrt(est_cells / cfg.max_cells):.3g} or raise --max-cells"
         )
+    return est_cells
+
+
+def _guard_resources(surface: Surface, cfg: Config, increment: float) -> dict:
+    """Estimate samples and their memory before sampling; refuse what cannot fit."""
+    est_cells = _guard_cells(surface, cfg)
     # Count samples cheaply from areas before building any (memory ~ 100 bytes a sample).
     est_samples = int(len(surface.vertices) + surface.area * 2.0 / increment**2 + 2 * len(surface.edges))
     if est_samples > 2e7:
@@ -128,6 +134,7 @@ def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dic
     cfg.validate()
     _check_single_body(surface)
     extent = float(np.max(surface.bbox[1] - surface.bbox[0]))
+    _guard_cells(surface, cfg)
     increment = cfg.increment(extent)
     if increment > cfg.cell_size:
         raise InputError(
@@ -151,7 +158,9 @@ def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dic
     with _timed(report, "mesh"):
         mesh = build_surface_mesh(surface, samples, cfg.cell_size, cfg.angle_criterion, cfg.flattening, cfg.snap_to_samples)
     with _timed(report, "offset"):
-        offsets = offset_layers(surface, samples, mesh.points, mesh.kind, mesh.ref, [mesh.quads, mesh.tris], cfg.offset, cfg.layers, cfg.offset_method)
+        offsets = offset_layers(
+            surface, samples, mesh.points, mesh.kind, mesh.ref, [mesh.quads, mesh.tris], cfg.offset, cfg.layers, cfg.offset_method
+        )
     with _timed(report, "cells"):
         cells = build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, cfg.side)
     report["mesh"] = mesh_statistics(surface, mesh, cfg.cell_size, samples.points)
@@ -297,7 +306,9 @@ def write_outputs(res: Result, stage: Staging, stl_name: str = "lattice.stl", st
     cfg, mesh = res.config, res.mesh
     files.write_obj(stage.path("surface_mesh.obj"), mesh.points, mesh.quads, mesh.tris, "cqcell surface mesh")
     last = res.offsets.layers[-1]
-    files.write_obj(stage.path("offset_mesh.obj"), last, mesh.quads, mesh.tris, "cqcell offset mesh; vertex i is the offset of surface vertex i")
+    files.write_obj(
+        stage.path("offset_mesh.obj"), last, mesh.quads, mesh.tris, "cqcell offset mesh; vertex i is the offset of surface vertex i"
+    )
     for k, layer in enumerate(res.offsets.layers[:-1]):
         files.write_obj(stage.path(f"offset_mesh_layer{k + 1}.obj"), layer, mesh.quads, mesh.tris)
     c = res.cells

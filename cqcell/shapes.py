@@ -63,8 +63,14 @@ def two_planes(h1: float = 3, w1: float = 2, h2: float = 3, w2: float = 2.5, ben
     """Example 1: two rectangles meeting along the y axis, concave side up."""
     b = math.radians(bend_deg)
     p = np.array(
-        [[-w1, 0, 0], [0, 0, 0], [0, h1, 0], [-w1, h1, 0],
-         [w2 * math.cos(b), 0, w2 * math.sin(b)], [w2 * math.cos(b), h2, w2 * math.sin(b)]]
+        [
+            [-w1, 0, 0],
+            [0, 0, 0],
+            [0, h1, 0],
+            [-w1, h1, 0],
+            [w2 * math.cos(b), 0, w2 * math.sin(b)],
+            [w2 * math.cos(b), h2, w2 * math.sin(b)],
+        ]
     )
     f = np.array([[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]])
     tris = _triangles(p, f)
@@ -82,9 +88,7 @@ def half_cylinder(radius: float = 1, height: float = 2.5) -> np.ndarray:
     return _orient(tris, lambda c: c * [1, 0, 1])
 
 
-def _plane_with_arc(
-    plane_w: float, height: float, radius: float, turn_deg: float, start_deg: float
-) -> np.ndarray:
+def _plane_with_arc(plane_w: float, height: float, radius: float, turn_deg: float, start_deg: float) -> np.ndarray:
     """A plane in z = 0 (x in [-plane_w, 0]) followed by a circular arc in the xz plane.
 
     The arc's tangent starts at ``start_deg`` and turns by ``turn_deg``

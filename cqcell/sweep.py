@@ -8,8 +8,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from .config import Config
-from .lattice.diameter import assign_radii
-from .pipeline import Result, Staging, Stage, graph_stage, mesh_stage, prepare, solid_stage
+from .pipeline import Result, Staging, graph_stage, mesh_stage, prepare, solid_stage
+from .truss.diameter import assign_radii
 
 
 def _label(d: float) -> str:
@@ -54,16 +54,18 @@ def sweep_to_folder(surface, cfg: Config, diameters: Sequence[float], out_dir, p
             if res.solid is not None:
                 write_step(res.solid.shape, stage.path(step), cfg.units.value)
             vol = res.solid.volume if res.solid is not None else float(res.stl_mesh.volume)
-            rows.append({
-                "strut_diameter": d,
-                "volume": vol,
-                "relative_density": vol / res.report["lattice"]["cell_volume"],
-                "surface_area": float(res.stl_mesh.area),
-                "struts": len(res.graph.struts),
-                "nodes": len(res.graph.nodes),
-                "step": step,
-                "stl": stl,
-            })
+            rows.append(
+                {
+                    "strut_diameter": d,
+                    "volume": vol,
+                    "relative_density": vol / res.report["lattice"]["cell_volume"],
+                    "surface_area": float(res.stl_mesh.area),
+                    "struts": len(res.graph.struts),
+                    "nodes": len(res.graph.nodes),
+                    "step": step,
+                    "stl": stl,
+                }
+            )
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
         w.writeheader()

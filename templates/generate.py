@@ -22,7 +22,12 @@ HERE = Path(__file__).parent
 CORNERS = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)]
 H = 0.5
 FACE_CENTRES = {
-    "x0": (0, H, H), "x1": (1, H, H), "y0": (H, 0, H), "y1": (H, 1, H), "z0": (H, H, 0), "z1": (H, H, 1),
+    "x0": (0, H, H),
+    "x1": (1, H, H),
+    "y0": (H, 0, H),
+    "y1": (H, 1, H),
+    "z0": (H, H, 0),
+    "z1": (H, H, 1),
 }
 SIDES = ("x0", "x1", "y0", "y1")
 CAPS = ("z0", "z1")
@@ -95,17 +100,26 @@ def kelvin():
 
 
 CELLS = {
-    "thesis": ("Thesis figure 3.28a as read here: cube edges plus X diagonals on the four side faces (surface to offset)", edges() + face_stars(SIDES)),
+    "thesis": (
+        "Thesis figure 3.28a as read here: cube edges plus X diagonals on the four side faces (surface to offset)",
+        edges() + face_stars(SIDES),
+    ),
     "simple_cubic": ("Simple cubic: the 12 cube edges", edges()),
     "bcc": ("Body-centred cubic: the centre joined to the 8 corners", body_to_corners()),
     "bccz": ("BCC plus the 4 struts normal to the surface", body_to_corners() + vertical_edges()),
     "fcc": ("Face-centred cubic: X diagonals on all 6 faces", face_stars(SIDES + CAPS)),
     "fccz": ("FCC plus the 4 struts normal to the surface", face_stars(SIDES + CAPS) + vertical_edges()),
     "fbcc": ("FCC and BCC together", face_stars(SIDES + CAPS) + body_to_corners()),
-    "octet": ("Octet truss: face diagonals plus the octahedron joining neighbouring face centres", face_stars(SIDES + CAPS) + octahedron_ring()),
+    "octet": (
+        "Octet truss: face diagonals plus the octahedron joining neighbouring face centres",
+        face_stars(SIDES + CAPS) + octahedron_ring(),
+    ),
     "diamond": ("Diamond: four tetrahedral sites, each joined to a corner and three face centres", diamond()),
     "kelvin": ("Kelvin cell (tetrakaidecahedron, truncated octahedron) with its square faces on the cube faces", kelvin()),
-    "iso_truss": ("Iso-truss: simple cubic edges plus BCC diagonals, edges thinner for near-isotropic stiffness", edges() + body_to_corners()),
+    "iso_truss": (
+        "Iso-truss: simple cubic edges plus BCC diagonals, edges thinner for near-isotropic stiffness",
+        edges() + body_to_corners(),
+    ),
     "star": ("Star: the centre joined to the 8 corners and the 6 face centres", body_to_corners() + body_to_faces()),
     "face_diagonal": ("X / face-diagonal: cube edges plus X diagonals on all 6 faces", edges() + face_stars(SIDES + CAPS)),
     "octahedron": ("Octahedron: the 12 struts joining neighbouring face centres", octahedron_ring()),

@@ -40,7 +40,11 @@ def write_binary_stl(path: Path, tris: np.ndarray, header: bytes = b"cqcell test
 def write_ascii_stl(path: Path, tris: np.ndarray) -> Path:
     lines = ["solid test"]
     for t in tris:
-        lines += ["facet normal 0 0 0", " outer loop"] + [f"  vertex {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in t] + [" endloop", "endfacet"]
+        lines += (
+            ["facet normal 0 0 0", " outer loop"]
+            + [f"  vertex {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in t]
+            + [" endloop", "endfacet"]
+        )
     lines.append("endsolid test")
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -31,7 +31,11 @@ def test_conformity_counts():
     quads = np.array([[0, 1, 4, 3], [1, 2, 5, 4]])
     on_edge = np.ones(6, bool)
     assert conformity(quads, np.zeros((0, 3), int), on_edge) == {
-        "open_interior_edges": 0, "overused_edges": 0, "duplicate_elements": 0, "repeated_vertex_elements": 0, "inconsistent_edges": 0,
+        "open_interior_edges": 0,
+        "overused_edges": 0,
+        "duplicate_elements": 0,
+        "repeated_vertex_elements": 0,
+        "inconsistent_edges": 0,
     }
     flipped = np.array([[0, 1, 4, 3], [1, 4, 5, 2]])
     assert conformity(flipped, np.zeros((0, 3), int), on_edge)["inconsistent_edges"] == 1

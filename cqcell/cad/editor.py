@@ -87,7 +87,15 @@ def register_plugin(runner: Callable) -> None:
     the fused lattice solid on a new stack entry.
     """
 
-    def cqcellLattice(self, cell_size: float, offset: float, cell: str = "thesis", strut_diameter: float | None = None, tolerance: float | None = None, **options):
+    def cqcellLattice(
+        self,
+        cell_size: float,
+        offset: float,
+        cell: str = "thesis",
+        strut_diameter: float | None = None,
+        tolerance: float | None = None,
+        **options,
+    ):
         tris = triangles_from_shapes(self.vals(), tolerance)
         res = runner(tris, cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
         return self.newObject(res.vals())

@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
+import subprocess
+import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
-import multiprocessing as mp
 import numpy as np
 from OCP.BinTools import BinTools
 from OCP.BOPAlgo import BOPAlgo_GlueFull, BOPAlgo_GlueShift
@@ -41,7 +42,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import CadError
-from ..lattice.nodes import node_radii
+from ..truss.nodes import node_radii
 from .solids import compound, count, is_valid, node_solid, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
@@ -94,6 +95,9 @@ def _groups(nodes, struts, R, free, min_free) -> np.ndarray:
     return labels
 
 
+_PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
+
+
 def _fuse(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_Shape:
     if len(shapes) == 1:
         return shapes[0]
@@ -104,7 +108,7 @@ def _fuse(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_S
     f = BRepAlgoAPI_Fuse()
     f.SetArguments(args)
     f.SetTools(tools)
-    f.SetRunParallel(True)
+    f.SetRunParallel(_PARALLEL)
     f.SetUseOBB(True)
     if glue is not None:
         f.SetGlue(glue)
@@ -154,11 +158,13 @@ def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     raise CadError(f"a node hub near ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) did not fuse into one valid solid")
 
 
-def _hub_worker(jobs, fuzzy: float, path: str) -> tuple[str, int]:
-    """Build hubs in a worker process and write them as one compound to ``path``."""
+def build_hubs_to_file(jobs, fuzzy: float, path: str) -> int:
+    """Build hubs (in a worker) and write them as one compound to ``path``."""
+    global _PARALLEL
+    _PARALLEL = False
     hubs = [_build_hub(sp, st, fuzzy) for sp, st in jobs]
     BinTools.Write_s(compound(hubs), path)
-    return path, len(hubs)
+    return len(hubs)
 
 
 def _solids(shape: TopoDS_Shape) -> list[TopoDS_Shape]:
@@ -234,7 +240,9 @@ def fuse_lattice(
             if count(candidate, TopAbs_SOLID) == 1 and is_valid(candidate):
                 shape, mode = candidate, name
                 break
-            log.warning("glue mode %s gave %d solid(s), valid=%s; trying the next mode", name, count(candidate, TopAbs_SOLID), is_valid(candidate))
+            log.warning(
+                "glue mode %s gave %d solid(s), valid=%s; trying the next mode", name, count(candidate, TopAbs_SOLID), is_valid(candidate)
+            )
         if shape is None:
             raise CadError("the node hubs did not fuse into one valid solid in any glue mode")
     t2 = time.perf_counter()
@@ -242,6 +250,13 @@ def fuse_lattice(
 
 
 def _run_hubs(jobs, fuzzy, workers, progress) -> list[TopoDS_Shape]:
+    """Build hubs here for small jobs, else in clean worker subprocesses.
+
+    Workers are fresh interpreters (``python -m cqcell.cad.hubworker``): a
+    forked child would inherit the thread pools of the mesh engine and OCCT
+    and can deadlock, and ``spawn`` re-imports the caller's ``__main__``
+    (stdin scripts, CQ-editor).
+    """
     workers = workers or os.cpu_count() or 1
     total = len(jobs)
     if workers <= 1 or total < 64:
@@ -251,29 +266,42 @@ def _run_hubs(jobs, fuzzy, workers, progress) -> list[TopoDS_Shape]:
             if progress:
                 progress(i + 1, total)
         return out
-    n_chunks = min(total, workers * 8)
+    n_chunks = min(total, workers * 3)
     chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
     hubs: list[TopoDS_Shape] = []
-    done = 0
     with tempfile.TemporaryDirectory(prefix="cqcell-hubs-") as tmp:
-        # fork: spawn would re-import the caller's __main__ (stdin scripts, CQ-editor).
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = [pool.submit(_hub_worker, c, fuzzy, os.path.join(tmp, f"hubs{i}.bin")) for i, c in enumerate(chunks)]
-            try:
-                results = {}
-                for fut in as_completed(futures):
-                    path, n = fut.result()
-                    results[path] = n
-                    done += n
+        pending = list(range(n_chunks))
+        running: dict[int, subprocess.Popen] = {}
+        done = 0
+        try:
+            while pending or running:
+                while pending and len(running) < workers:
+                    i = pending.pop(0)
+                    job = os.path.join(tmp, f"job{i}.pkl")
+                    with open(job, "wb") as fh:
+                        pickle.dump((chunks[i], fuzzy), fh, protocol=pickle.HIGHEST_PROTOCOL)
+                    running[i] = subprocess.Popen(
+                        [sys.executable, "-m", "cqcell.cad.hubworker", job, os.path.join(tmp, f"hubs{i}.bin")],
+                        stdout=subprocess.DEVNULL,
+                        stderr=subprocess.PIPE,
+                    )
+                time.sleep(0.05)
+                for i, proc in list(running.items()):
+                    if proc.poll() is None:
+                        continue
+                    del running[i]
+                    err = proc.stderr.read().decode(errors="replace").strip().splitlines()
+                    if proc.returncode != 0:
+                        raise CadError(err[-1] if err else f"a hub worker failed (status {proc.returncode})")
+                    done += len(chunks[i])
                     if progress:
                         progress(done, total)
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-        for i in range(len(chunks)):
+        except BaseException:
+            for proc in running.values():
+                proc.kill()
+                proc.wait()
+            raise
+        for i in range(n_chunks):
             shape = TopoDS_Shape()
             BinTools.Read_s(shape, os.path.join(tmp, f"hubs{i}.bin"))
             hubs.extend(_solids(shape))

@@ -144,9 +144,7 @@ def _walk_chains(surface: Surface, on_pb: np.ndarray, corner: np.ndarray) -> lis
     return chains
 
 
-def boundary_nodes(
-    surface: Surface, labels: np.ndarray, cell_size: float, corner_angle: float = np.radians(35.0)
-) -> BoundaryNodes:
+def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corner_angle: float = np.radians(35.0)) -> BoundaryNodes:
     """Place the shared mesh nodes on every partition boundary line.
 
     Parameters

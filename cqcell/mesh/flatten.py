@@ -58,7 +58,12 @@ def lscm(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     d = float(np.linalg.norm(vertices[i] - vertices[j]))
     uv, _ = igl.lscm(vertices, faces, np.array([i, j], dtype=np.int64), np.array([[0.0, 0.0], [d, 0.0]]))
     # LSCM is conformal only: rescale so that the flattened area equals the 3-D area.
-    area3 = 0.5 * np.linalg.norm(np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]), axis=1).sum()
+    area3 = (
+        0.5
+        * np.linalg.norm(
+            np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]), axis=1
+        ).sum()
+    )
     area2 = abs(signed_areas(uv, faces).sum())
     if area2 > 0:
         uv *= np.sqrt(area3 / area2)

@@ -173,7 +173,7 @@ def _remove_pinches(cells: set[tuple[int, int]]) -> set[tuple[int, int]]:
             for di in (0, 1):
                 for dj in (0, 1):
                     corners.setdefault((i + di, j + dj), []).append((i, j))
-        for (x, y), around in corners.items():
+        for around in corners.values():
             if len(around) != 2:
                 continue
             (i1, j1), (i2, j2) = around
@@ -239,7 +239,16 @@ def mesh_partition(
         return (1 - t) * uv[pos[int(a)]] + t * uv[pos[int(b)]]
 
     all_nodes = np.array([n for ln in loops_nodes for n in ln], dtype=np.int64)
-    empty = Patch(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 4), np.int64), np.zeros((0, 3), np.int64), uv, faces_l, np.zeros((0, 2)), np.zeros((0, 2)))
+    empty = Patch(
+        np.zeros((0, 3)),
+        np.zeros(0, np.int64),
+        np.zeros((0, 4), np.int64),
+        np.zeros((0, 3), np.int64),
+        uv,
+        faces_l,
+        np.zeros((0, 2)),
+        np.zeros((0, 2)),
+    )
     if all_nodes.size < 3:
         return empty
     nuv = np.array([node_uv(int(n)) for n in all_nodes])
@@ -290,7 +299,9 @@ def mesh_partition(
     flat_index = {(int(a), int(b)): k for k, (a, b) in enumerate(zip(gi, gj))}
     gkeys = list(gid)
     gflat = np.array([flat_index[c] for c in gkeys], dtype=np.int64)
-    quads_l = np.array([[gid[(i, j)], gid[(i + 1, j)], gid[(i + 1, j + 1)], gid[(i, j + 1)]] for i, j in sorted(cells)], dtype=np.int64).reshape(-1, 4)
+    quads_l = np.array(
+        [[gid[(i, j)], gid[(i + 1, j)], gid[(i + 1, j + 1)], gid[(i, j + 1)]] for i, j in sorted(cells)], dtype=np.int64
+    ).reshape(-1, 4)
 
     # Staircase outline of the squares: edges used by one square only.
     edge_use: dict[tuple[int, int], int] = {}

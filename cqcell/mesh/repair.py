@@ -197,7 +197,9 @@ def _degenerate_cleanup(quads, tris, qn, tn):
     return quads2, tris2, qn2, tn2
 
 
-def split_flat_quads(points: np.ndarray, quads: np.ndarray, qn: np.ndarray, limit: float = 135.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def split_flat_quads(
+    points: np.ndarray, quads: np.ndarray, qn: np.ndarray, limit: float = 135.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Split quads with a corner of ``limit`` degrees or more into two triangles (figure 3.19 g-i).
 
     The cut runs from the flat corner to its opposite corner, which removes

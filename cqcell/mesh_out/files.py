@@ -39,7 +39,9 @@ def read_obj(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return np.array(pts).reshape(-1, 3), np.array(quads, dtype=np.int64).reshape(-1, 4), np.array(tris, dtype=np.int64).reshape(-1, 3)
 
 
-def write_vtu(path: str | os.PathLike, points: np.ndarray, hexes: np.ndarray, wedges: np.ndarray, cell_data: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+def write_vtu(
+    path: str | os.PathLike, points: np.ndarray, hexes: np.ndarray, wedges: np.ndarray, cell_data: dict[str, tuple[np.ndarray, np.ndarray]]
+) -> None:
     """Hexahedra and wedges with cell data given as (hex values, wedge values)."""
     blocks, data = [], {k: [] for k in cell_data}
     if len(hexes):

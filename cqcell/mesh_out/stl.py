@@ -170,7 +170,9 @@ def clean_mesh(man: m3.Manifold, length: float) -> trimesh.Trimesh:
 
 def to_trimesh(man: m3.Manifold) -> trimesh.Trimesh:
     mesh = man.to_mesh64()
-    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=False)
+    return trimesh.Trimesh(
+        np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=False
+    )
 
 
 def check_mesh(mesh: trimesh.Trimesh) -> MeshCheck:

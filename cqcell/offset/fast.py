@@ -31,12 +31,11 @@ def node_directions(surface: Surface, kind: np.ndarray, ref: np.ndarray) -> np.n
     return out
 
 
-def _push(points: np.ndarray, anchors_of, distance: float, iterations: int) -> tuple[np.ndarray, int]:
+def _push(points: np.ndarray, anchors_of, distance: float, iterations: int) -> np.ndarray:
     """Move points onto the D-sphere about their nearest anchor until all are clear."""
     p = points.copy()
     todo = np.arange(len(p))
-    it = 0
-    for it in range(1, iterations + 1):
+    for _ in range(iterations):
         d, anchor = anchors_of(p[todo])
         near = d < distance * (1 - 1e-9)
         if not np.any(near):
@@ -46,7 +45,7 @@ def _push(points: np.ndarray, anchors_of, distance: float, iterations: int) -> t
         away = p[todo] - a
         norm = np.linalg.norm(away, axis=1, keepdims=True)
         p[todo] = a + distance * away / np.maximum(norm, 1e-300)
-    return p, it
+    return p
 
 
 def fast_offset(
@@ -89,6 +88,6 @@ def fast_offset(
         d, _, c = closest_points(surface, q)
         return d, c
 
-    p, _ = _push(start, nearest_sample, distance, iterations)
-    p, _ = _push(p, nearest_surface, distance, iterations)
+    p = _push(start, nearest_sample, distance, iterations)
+    p = _push(p, nearest_surface, distance, iterations)
     return p

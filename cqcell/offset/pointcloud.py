@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..surface.sampling import SampleKind, Samples
 from ..errors import OffsetError
+from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
 from .distance import closest_points
 from .fast import node_directions

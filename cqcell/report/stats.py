@@ -48,13 +48,15 @@ def offset_statistics(surface: Surface, base: np.ndarray, layers: list[np.ndarra
     for k, off in enumerate(layers):
         corner = np.linalg.norm(off - prev, axis=1)
         true, _, _ = closest_points(surface, off)
-        out.append({
-            "layer": k,
-            "desired": distance,
-            "corner_distance": stats(corner),
-            "surface_distance": stats(true),
-            "surface_distance_over_target": float(true.min() / ((k + 1) * distance)),
-        })
+        out.append(
+            {
+                "layer": k,
+                "desired": distance,
+                "corner_distance": stats(corner),
+                "surface_distance": stats(true),
+                "surface_distance_over_target": float(true.min() / ((k + 1) * distance)),
+            }
+        )
         prev = off
     return {"layers": out}
 

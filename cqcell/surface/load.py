@@ -15,9 +15,7 @@ from .topology import Surface
 log = logging.getLogger(__name__)
 
 
-def surface_from_triangles(
-    triangles: np.ndarray, weld_tolerance: float = 1e-7, side: int = 1
-) -> tuple[Surface, RepairReport]:
+def surface_from_triangles(triangles: np.ndarray, weld_tolerance: float = 1e-7, side: int = 1) -> tuple[Surface, RepairReport]:
     """Weld, repair and wrap triangles as a :class:`Surface`.
 
     Parameters
@@ -50,9 +48,7 @@ def surface_from_triangles(
     return surface, report
 
 
-def load_surface(
-    path: str | os.PathLike, weld_tolerance: float = 1e-7, side: int = 1
-) -> tuple[Surface, RepairReport]:
+def load_surface(path: str | os.PathLike, weld_tolerance: float = 1e-7, side: int = 1) -> tuple[Surface, RepairReport]:
     """Read an STL file into a repaired surface; warn with the count of each fix."""
     tris = read_stl(path)
     try:

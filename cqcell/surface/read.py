@@ -12,16 +12,13 @@ import re
 from pathlib import Path
 
 import numpy as np
+
 from ..errors import ReadError
 from ..geometry import cluster_points
 
-_BINARY_RECORD = np.dtype(
-    [("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")]
-)
+_BINARY_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
 _FLOAT = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf|infinity)"
-_VERTEX_RE = re.compile(
-    rf"vertex\s+({_FLOAT})\s+({_FLOAT})\s+({_FLOAT})", re.IGNORECASE
-)
+_VERTEX_RE = re.compile(rf"vertex\s+({_FLOAT})\s+({_FLOAT})\s+({_FLOAT})", re.IGNORECASE)
 
 
 def read_stl(path: str | os.PathLike) -> np.ndarray:
@@ -58,10 +55,7 @@ def read_stl(path: str | os.PathLike) -> np.ndarray:
         raise ReadError(f"{path}: the STL holds no triangles; export the surface again")
     if not np.all(np.isfinite(tris)):
         bad = int(np.count_nonzero(~np.isfinite(tris).all(axis=(1, 2))))
-        raise ReadError(
-            f"{path}: {bad} triangle(s) have NaN or infinite coordinates; "
-            "fix or re-export the surface"
-        )
+        raise ReadError(f"{path}: {bad} triangle(s) have NaN or infinite coordinates; fix or re-export the surface")
     return tris
 
 
@@ -75,15 +69,9 @@ def _parse(data: bytes, path: Path) -> np.ndarray:
     if head[:5].lower() == b"solid" and _looks_like_text(data):
         return _parse_ascii(data.decode("ascii", errors="replace"), path)
     if _looks_like_text(data):
-        raise ReadError(
-            f"{path}: not an STL file (text that does not start with 'solid'); "
-            "give an STL surface"
-        )
+        raise ReadError(f"{path}: not an STL file (text that does not start with 'solid'); give an STL surface")
     if len(data) < 84:
-        raise ReadError(
-            f"{path}: truncated binary STL ({len(data)} bytes, a header needs 84); "
-            "export the surface again"
-        )
+        raise ReadError(f"{path}: truncated binary STL ({len(data)} bytes, a header needs 84); export the surface again")
     count = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
     body = len(data) - 84
     if body % 50 != 0:
@@ -91,10 +79,7 @@ def _parse(data: bytes, path: Path) -> np.ndarray:
             f"{path}: truncated binary STL ({body} bytes of records is not a multiple "
             f"of 50; the header announces {count} triangles); export the surface again"
         )
-    raise ReadError(
-        f"{path}: the header announces {count} triangles but the file holds "
-        f"{body // 50}; export the surface again"
-    )
+    raise ReadError(f"{path}: the header announces {count} triangles but the file holds {body // 50}; export the surface again")
 
 
 def _looks_like_text(data: bytes) -> bool:
@@ -113,8 +98,7 @@ def _parse_ascii(text: str, path: Path) -> np.ndarray:
     coords = _VERTEX_RE.findall(text)
     if len(coords) != 3 * n_facets:
         raise ReadError(
-            f"{path}: ASCII STL with {n_facets} facets but {len(coords)} vertices "
-            "(expected 3 per facet); export the surface again"
+            f"{path}: ASCII STL with {n_facets} facets but {len(coords)} vertices (expected 3 per facet); export the surface again"
         )
     if n_facets == 0:
         raise ReadError(f"{path}: the STL holds no triangles; export the surface again")
@@ -122,9 +106,7 @@ def _parse_ascii(text: str, path: Path) -> np.ndarray:
     return arr.reshape(-1, 3, 3)
 
 
-def weld(
-    triangles: np.ndarray, tolerance: float = 1e-7
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def weld(triangles: np.ndarray, tolerance: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Consolidate triangle corners closer than a tolerance into shared vertices.
 
     Parameters

@@ -44,9 +44,7 @@ class RepairReport:
         return "; ".join(parts)
 
 
-def repair(
-    vertices: np.ndarray, faces: np.ndarray, area_tolerance: float = 1e-12
-) -> tuple[np.ndarray, RepairReport]:
+def repair(vertices: np.ndarray, faces: np.ndarray, area_tolerance: float = 1e-12) -> tuple[np.ndarray, RepairReport]:
     """Remove duplicates and slivers and make the winding consistent.
 
     Parameters
@@ -70,9 +68,7 @@ def repair(
     n_degenerate = int(np.count_nonzero(degenerate))
     faces = faces[~degenerate]
     if len(faces) == 0:
-        raise InputError(
-            "the surface has no triangle of non-zero area; check the export units and tolerance"
-        )
+        raise InputError("the surface has no triangle of non-zero area; check the export units and tolerance")
     _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
     keep = np.sort(first)
     n_duplicate = len(faces) - len(keep)
@@ -112,8 +108,7 @@ def orient(faces: np.ndarray) -> tuple[np.ndarray, int]:
     fid = np.repeat(np.arange(f), 3)
     # Direction of each half-edge relative to its sorted edge: +1 or -1.
     direction = np.where(
-        np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)[:, 0]
-        == edges[flat, 0],
+        np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)[:, 0] == edges[flat, 0],
         1,
         -1,
     )
@@ -141,8 +136,7 @@ def orient(faces: np.ndarray) -> tuple[np.ndarray, int]:
                     sign[w] = want
                 elif sign[w] != want:
                     raise InputError(
-                        "the surface is non-orientable (a Moebius-like patch) and has no "
-                        "offset side; cut it into orientable pieces"
+                        "the surface is non-orientable (a Moebius-like patch) and has no offset side; cut it into orientable pieces"
                     )
     # Keep each patch's majority winding so one stray triangle is the one re-wound.
     for comp in range(n_comp):

@@ -128,11 +128,7 @@ def _face_pattern(p: CellPattern, on_face, coords) -> tuple[frozenset, frozenset
     fc = np.round(coords(p.nodes), _ROUND) + 0.0
     corner = np.all(np.isin(fc, (0.0, 1.0)), axis=1)
     nodes = frozenset(map(tuple, fc[on & ~corner].tolist()))
-    struts = frozenset(
-        frozenset((tuple(fc[a].tolist()), tuple(fc[b].tolist())))
-        for a, b in p.struts.tolist()
-        if on[a] and on[b]
-    )
+    struts = frozenset(frozenset((tuple(fc[a].tolist()), tuple(fc[b].tolist()))) for a, b in p.struts.tolist() if on[a] and on[b])
     return nodes, struts
 
 
@@ -144,7 +140,7 @@ def _mirror(pattern):
 
 def _hex_faces(p: CellPattern) -> dict:
     t = 1e-9
-    n = lambda axis, v: (lambda x: np.abs(x[:, axis] - v) < t)
+    n = lambda axis, v: lambda x: np.abs(x[:, axis] - v) < t
     return {
         "y=0": _face_pattern(p, n(1, 0), lambda x: np.stack([x[:, 0], x[:, 2]], 1)),
         "x=1": _face_pattern(p, n(0, 1), lambda x: np.stack([x[:, 1], x[:, 2]], 1)),

@@ -24,9 +24,27 @@ from .graph import LatticeGraph
 _ALLOWED_NAMES = {"x", "y", "z", "h", "pi", "e"}
 _ALLOWED_FUNCS = {"sin", "cos", "tan", "exp", "log", "sqrt", "abs", "minimum", "maximum", "clip", "where", "arctan2", "hypot"}
 _ALLOWED_NODES = (
-    ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Load, ast.Constant, ast.Compare,
-    ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd, ast.Mod,
-    ast.Lt, ast.Gt, ast.LtE, ast.GtE, ast.IfExp,
+    ast.Expression,
+    ast.BinOp,
+    ast.UnaryOp,
+    ast.Call,
+    ast.Name,
+    ast.Load,
+    ast.Constant,
+    ast.Compare,
+    ast.Add,
+    ast.Sub,
+    ast.Mult,
+    ast.Div,
+    ast.Pow,
+    ast.USub,
+    ast.UAdd,
+    ast.Mod,
+    ast.Lt,
+    ast.Gt,
+    ast.LtE,
+    ast.GtE,
+    ast.IfExp,
 )
 
 
@@ -73,7 +91,7 @@ def grading_function(spec: str | Callable | None, diameter: float, n_layers: int
         return lambda p, h: d0 + (d1 - d0) * h
     if spec.startswith("layers:"):
         try:
-            values = np.array([float(v) for v in spec[len("layers:"):].split(",")])
+            values = np.array([float(v) for v in spec[len("layers:") :].split(",")])
         except ValueError:
             raise InputError(f"--strut-grading '{spec}': write layers:D1,D2,... with one diameter per layer") from None
         if len(values) != n_layers:
@@ -105,7 +123,10 @@ def cell_volume(cells: Cells) -> float:
         if len(conn) == 0:
             continue
         t = p[conn[:, tets]]  # (k, n_tets, 4, 3)
-        v = np.einsum("...i,...i->...", t[..., 1, :] - t[..., 0, :], np.cross(t[..., 2, :] - t[..., 0, :], t[..., 3, :] - t[..., 0, :])) / 6.0
+        v = (
+            np.einsum("...i,...i->...", t[..., 1, :] - t[..., 0, :], np.cross(t[..., 2, :] - t[..., 0, :], t[..., 3, :] - t[..., 0, :]))
+            / 6.0
+        )
         total += float(np.abs(v).sum())
     return total
 

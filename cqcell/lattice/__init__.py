@@ -1,1 +1,0 @@
-"""Unit-cell templates and the lattice graph (thesis §3.9, §5.3.3)."""

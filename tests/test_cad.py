@@ -1,0 +1,118 @@
+"""B-rep, STEP round trip, watertight STL, admesh, slicer and CQ-editor script."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from cqcell.cad.export import check_step, write_step
+from cqcell.cad.fuse import fuse_lattice
+from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, write_mesh
+from cqcell.truss.diameter import assign_radii
+from cqcell.truss.graph import build_graph
+from cqcell.truss.nodes import node_radii
+from cqcell.truss.templates import get_template, load_library
+
+from .test_lattice import _block
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+def _graph(name, n=1, d=0.08):
+    cells, q, t = _block(n, with_tris=n > 1)
+    g = build_graph(cells, get_template(name), q, t, 1, 1.0)
+    assign_radii(g, None, d, 1)
+    return g
+
+
+@pytest.mark.parametrize("name", sorted(load_library()))
+def test_single_cell_of_every_template_fuses_to_one_valid_solid(name):
+    g = _graph(name)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    from OCP.TopAbs import TopAbs_SOLID
+
+    from cqcell.cad.solids import count, is_valid
+
+    assert count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
+    # Positive, and near the analytic estimate (struts overlap at nodes; spheres add a little).
+    est = float(np.sum(np.pi * g.radii**2 * g.lengths))
+    assert 0.6 * est < res.volume < 1.6 * est
+
+
+def test_step_round_trip_and_stl_checks(tmp_path):
+    g = _graph("thesis", n=2)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=2)
+    step = tmp_path / "l.step"
+    write_step(res.shape, step, "mm")
+    assert "SI_UNIT(.MILLI.,.METRE.)" in step.read_text(errors="ignore")
+    chk = check_step(step, res.volume)
+    assert chk["ok"], chk
+    R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3)
+    mesh = clean_mesh(lattice_manifold(g.nodes, g.struts, g.radii_ends, R, 24), float(np.median(g.lengths)))
+    c = check_mesh(mesh)
+    assert c.ok and c.open_edges == 0 and c.overused_edges == 0 and c.bodies == 1
+    e = np.sort(mesh.edges, axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    assert set(counts.tolist()) == {2}
+    assert abs(c.volume / res.volume - 1) < 0.02
+    stl = tmp_path / "l.stl"
+    write_mesh(mesh, stl)
+    if shutil.which("admesh") is None:
+        pytest.skip("admesh is not installed (Debian package admesh; .ci/run installs it)")
+    out = subprocess.run(["admesh", str(stl)], capture_output=True, text=True, check=True).stdout
+    fields = {k.strip(): v.strip().split()[0] for k, v in (line.split(":", 1) for line in out.splitlines() if ":" in line)}
+    for key in (
+        "Edges fixed",
+        "Facets removed",
+        "Facets added",
+        "Facets reversed",
+        "Backwards edges",
+        "Normals fixed",
+        "Degenerate facets",
+    ):
+        assert fields[key] == "0", (key, out)
+    assert fields["Number of parts"] == "1"
+
+
+def test_prusa_slicer_slices_the_stl(tmp_path):
+    if shutil.which("prusa-slicer") is None:
+        pytest.skip("prusa-slicer is not installed (Debian package prusa-slicer; .ci/run installs it)")
+    g = _graph("bcc", n=2, d=0.15)
+    g.nodes *= 10.0  # 10 mm cells
+    g.radii_ends *= 10.0
+    R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3)
+    mesh = clean_mesh(lattice_manifold(g.nodes, g.struts, g.radii_ends, R, 24), 10.0)
+    stl = tmp_path / "l.stl"
+    write_mesh(mesh, stl)
+    gcode = tmp_path / "l.gcode"
+    run = subprocess.run(["prusa-slicer", "--export-gcode", str(stl), "--output", str(gcode)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert gcode.stat().st_size > 10_000 and "G1" in gcode.read_text()[:200000]
+
+
+def test_cq_editor_script_runs_headless_through_cqgi():
+    import cadquery.cqgi as cqgi
+
+    src = (ROOT / "examples" / "cq_editor_lattice.py").read_text()
+    result = cqgi.parse(src).build()
+    assert result.success, result.exception
+    lattice = result.results[0].shape
+    solid = lattice.val()
+    assert solid.isValid() and solid.Volume() > 0
+    assert len(lattice.solids().vals()) == 1
+
+
+def test_api_returns_workplane_with_assembly():
+    import cadquery as cq
+
+    import cqcell
+    from cqcell.shapes import half_cylinder
+
+    res = cqcell.lattice(half_cylinder(radius=1, height=0.8), cell_size=0.4, offset=0.3, cell="bcc", strut_diameter=0.05)
+    assert isinstance(res, cq.Workplane)
+    assert res.val().isValid() and len(res.solids().vals()) == 1
+    assert isinstance(res.assembly, cq.Assembly) and "layer_0" in [c.name for c in res.assembly.children]
+    assert res.graph is not None and res.surface_mesh is not None and res.stl_mesh is not None

@@ -1,0 +1,230 @@
+"""The CLI contract: outputs, exit codes, one error line, nothing half-written, determinism."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+
+import numpy as np
+import pytest
+
+from cqcell.cli import main
+from cqcell.shapes import half_cylinder, two_planes
+
+from .conftest import grid_tris, write_ascii_stl, write_binary_stl
+
+SMALL = ["--cell-size", "0.5", "--offset", "0.4", "--angle-criterion", "1.0", "--sample-length", "0.1"]
+
+
+@pytest.fixture
+def planes_stl(tmp_path):
+    return write_binary_stl(tmp_path / "planes.stl", two_planes())
+
+
+def _error(capsys, status, argv):
+    assert main([str(a) for a in argv]) == status
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:"), err
+    assert "Traceback" not in err[0]
+    return err[0]
+
+
+def test_mesh_writes_the_contract_files(planes_stl, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["mesh", str(planes_stl), *SMALL, "--out", str(out), "-q"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"surface_mesh.obj", "offset_mesh.obj", "cells.vtu", "report.json"} <= names
+    assert not [n for n in names if n.startswith(".")]
+    import meshio
+
+    from cqcell.mesh_out.files import read_obj
+
+    pts, q, t = read_obj(out / "surface_mesh.obj")
+    opts, oq, ot = read_obj(out / "offset_mesh.obj")
+    np.testing.assert_array_equal(q, oq)
+    np.testing.assert_array_equal(t, ot)
+    d = np.linalg.norm(opts - pts, axis=1)
+    assert d.min() >= 0.4 * 0.999
+    cells = meshio.read(out / "cells.vtu")
+    assert {"layer", "partition", "is_prism"} <= set(cells.cell_data)
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["mesh"]["conformity"]["open_interior_edges"] == 0
+
+
+def test_flip_sends_the_offset_to_the_other_side(tmp_path):
+    stl = write_binary_stl(tmp_path / "g.stl", grid_tris(4, 4))
+    for flag, sign in (([], 1), (["--flip"], -1)):
+        out = tmp_path / f"o{sign}"
+        assert main(["mesh", str(stl), "--cell-size", "1", "--offset", "0.5", "--out", str(out), "-q", *flag]) == 0
+        from cqcell.mesh_out.files import read_obj
+
+        off = read_obj(out / "offset_mesh.obj")[0]
+        assert np.allclose(off[:, 2], 0.5 * sign)
+
+
+def test_config_file_and_flags_override(tmp_path, planes_stl):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("cell-size = 0.5\noffset = 0.3\nangle_criterion = 1.0\nsample-length = 0.1\n")
+    out = tmp_path / "o"
+    assert main(["mesh", str(planes_stl), "--config", str(cfg), "--offset", "0.4", "--out", str(out), "-q"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["config"]["offset"] == 0.4 and rep["config"]["cell_size"] == 0.5
+
+
+def test_unknown_config_key_names_it(tmp_path, planes_stl, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("cell-size = 0.5\noffset = 0.3\nstrut_diamter = 0.1\n")
+    msg = _error(capsys, 2, ["mesh", planes_stl, "--config", cfg, "--out", tmp_path / "o"])
+    assert "strut_diamter" in msg
+
+
+def _bad_files(tmp_path):
+    files = {}
+    (tmp_path / "empty.stl").write_bytes(b"")
+    files["empty"] = (tmp_path / "empty.stl", "empty")
+    (tmp_path / "nofacets.stl").write_text("solid x\nendsolid x\n")
+    files["no facets"] = (tmp_path / "nofacets.stl", "no triangles")
+    p = write_binary_stl(tmp_path / "trunc.stl", grid_tris(2, 2))
+    p.write_bytes(p.read_bytes()[:-17])
+    files["truncated"] = (p, "truncated")
+    files["count"] = (write_binary_stl(tmp_path / "count.stl", grid_tris(2, 2), count=7), "announces 7")
+    (tmp_path / "text.stl").write_text("this is a shopping list\n")
+    files["text"] = (tmp_path / "text.stl", "not an STL")
+    files["missing"] = (tmp_path / "missing.stl", "no such file")
+    nan = grid_tris(2, 2)
+    nan[1, 1, 2] = np.inf
+    files["nan"] = (write_binary_stl(tmp_path / "nan.stl", nan), "NaN or infinite")
+    t = grid_tris(2, 2)
+    fin = np.concatenate([t, [[t[0, 0], t[0, 2], t[0, 0] + [0, 0, 1.0]]]])
+    files["nonmanifold"] = (write_binary_stl(tmp_path / "fin.stl", fin), "three or more")
+    deg = np.array([[[0, 0, 0], [1, 0, 0], [2, 0, 0]]] * 3, float)
+    files["degenerate"] = (write_binary_stl(tmp_path / "deg.stl", deg), "non-zero area")
+    two = np.concatenate([grid_tris(2, 2), grid_tris(2, 2) + [10, 0, 0]])
+    files["bodies"] = (write_binary_stl(tmp_path / "two.stl", two), "2 disconnected bodies")
+    files["tiny"] = (write_binary_stl(tmp_path / "tiny.stl", grid_tris(1, 1, size=0.1)), "smaller than one cell")
+    return files
+
+
+def test_bad_input_corpus(tmp_path, capsys):
+    for name, (path, message) in _bad_files(tmp_path).items():
+        out = tmp_path / f"out_{name.replace(' ', '_')}"
+        t0 = time.perf_counter()
+        msg = _error(capsys, 2, ["run", path, "--cell-size", "0.5", "--offset", "0.2", "--out", out])
+        assert time.perf_counter() - t0 < 10
+        assert message in msg, (name, msg)
+        assert not out.exists() or not any(out.iterdir()), name
+        assert not list(tmp_path.glob(f".{out.name}.cqcell-*")), name
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--cell-size", "0"], "--cell-size must be positive"),
+        (["--offset", "-1"], "--offset must be positive"),
+        (["--sample-length", "-0.1"], "--sample-length must be positive"),
+        (["--sample-length", "2"], "larger than --cell-size"),
+        (["--strut-diameter", "0"], "--strut-diameter must be positive"),
+        (["--strut-diameter", "0.4"], "fuses neighbouring struts"),
+        (["--cell", "nope"], "unknown cell 'nope'"),
+        (["--offset", "3", "--flip"], "use --offset"),
+        (["--cell-size", "1e-4"], "cells would be built"),
+        (["--bogus"], "unrecognized arguments"),
+    ],
+)
+def test_bad_parameters(tmp_path, capsys, extra, message):
+    stl = write_binary_stl(tmp_path / "s.stl", half_cylinder())
+    base = {"--cell-size": "0.25", "--offset": "0.2"}
+    argv = ["run", str(stl), "--out", str(tmp_path / "o"), "--stl-only"]
+    flags = dict(base)
+    rest = []
+    i = 0
+    while i < len(extra):
+        if extra[i] in flags and i + 1 < len(extra):
+            flags[extra[i]] = extra[i + 1]
+            i += 2
+        else:
+            rest.append(extra[i])
+            i += 1
+    for k, v in flags.items():
+        argv += [k, v]
+    t0 = time.perf_counter()
+    msg = _error(capsys, 2, argv + rest)
+    assert message in msg
+    assert time.perf_counter() - t0 < 15
+    assert not (tmp_path / "o").exists()
+
+
+def test_concave_offset_too_large(tmp_path, capsys):
+    from cqcell.shapes import plane_concave
+
+    stl = write_binary_stl(tmp_path / "c.stl", plane_concave())
+    msg = _error(capsys, 2, ["mesh", stl, "--cell-size", "0.5", "--offset", "6", "--angle-criterion", "0.5", "--out", tmp_path / "o"])
+    assert "folds" in msg and "use --offset" in msg
+
+
+def test_output_path_that_is_a_file(tmp_path, capsys, planes_stl):
+    f = tmp_path / "file"
+    f.write_text("x")
+    msg = _error(capsys, 2, ["mesh", planes_stl, *SMALL, "--out", f])
+    assert "existing file" in msg
+
+
+def test_bad_template_file(tmp_path, capsys, planes_stl):
+    d = tmp_path / "tpl"
+    d.mkdir()
+    (d / "broken.toml").write_text(
+        'name = "broken"\n[hex]\nnodes = [[0,0,0],[2,0,0]]\nstruts = [[0,1]]\n[prism]\nnodes=[[0,0,0],[1,0,0]]\nstruts=[[0,1]]\n'
+    )
+    msg = _error(capsys, 2, ["run", planes_stl, *SMALL, "--templates", d, "--cell", "broken", "--out", tmp_path / "o"])
+    assert "broken.toml" in msg and "outside the unit cube" in msg
+
+
+def test_run_is_deterministic(tmp_path):
+    stl = write_ascii_stl(tmp_path / "p.stl", two_planes())
+    digests = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        assert main(["run", str(stl), *SMALL, "--cell", "bcc", "--strut-diameter", "0.05", "--out", str(out), "-q"]) == 0
+        digests.append({n: hashlib.sha256((out / n).read_bytes()).hexdigest() for n in ("surface_mesh.obj", "lattice.json", "lattice.stl")})
+        rep = json.loads((out / "report.json").read_text())
+        assert rep["brep"]["step_reimport"]["ok"] and rep["stl"]["ok"]
+        digests[-1]["step_volume"] = round(rep["brep"]["step_reimport"]["volume"], 9)
+    assert digests[0] == digests[1]
+
+
+def test_cells_and_examples_commands(tmp_path, capsys):
+    assert main(["cells"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("thesis") and len(out) >= 12
+    assert main(["examples", "--out", str(tmp_path / "ex")]) == 0
+    stls = sorted((tmp_path / "ex").glob("*.stl"))
+    assert len(stls) == 8
+    from cqcell.surface.load import load_surface
+
+    for p in stls:
+        s, rep = load_surface(p)
+        assert rep.total == 0 and s.area > 0
+
+
+def test_help_explains_units_and_defaults(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["run", "--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    for flag in ("--cell-size", "--offset", "--strut-diameter", "--layers", "--flip", "--config", "--angle-criterion"):
+        assert flag in text
+    assert "model units" in text and "default" in text
+
+
+def test_sweep_writes_one_stl_per_diameter(tmp_path):
+    stl = write_binary_stl(tmp_path / "p.stl", two_planes())
+    out = tmp_path / "sw"
+    assert main(["sweep", str(stl), *SMALL, "--cell", "bcc", "--strut-diameter", "0.03:0.06:3", "--stl-only", "--out", str(out), "-q"]) == 0
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert rows[0] == "strut_diameter,volume,relative_density,surface_area,struts,nodes,step,stl"
+    assert len(rows) == 4
+    dens = [float(r.split(",")[2]) for r in rows[1:]]
+    assert dens == sorted(dens) and dens[0] > 0
+    assert (out / "sweep.png").stat().st_size > 1000
+    assert len(list(out.glob("lattice_d*.stl"))) == 3
