@@ -105,9 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_job_args(sub.add_parser("sweep", help="one mesh and graph, a STEP and STL per strut diameter"), sweep=True)
     e = sub.add_parser("examples", help="write the eight thesis example surfaces as STL")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    d = sub.add_parser("demo", help="the half-cylinder example's lattice and reports into out/demo")
+    d = sub.add_parser("demo", help="the thesis half cylinder (25.4 mm radius) as a printable lattice into out/demo")
     d.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
-    d.add_argument("--full", action="store_true", help="the thesis's own inputs (element side 0.085, ~14,000 struts; minutes)")
+    d.add_argument("--full", action="store_true", help="the thesis's own inputs (element side 2.16 mm, ~14,000 struts; minutes)")
     d.add_argument("--stl-only", action="store_true", help="skip the B-rep")
     c = sub.add_parser("cells", help="list the unit-cell templates")
     c.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
@@ -266,12 +266,28 @@ def _cmd_demo(args) -> int:
     from .pipeline import run
     from .shapes import half_cylinder
 
-    if args.full:
-        cfg = Config(cell_size=0.085, offset=0.08, angle_criterion=0.87, sample_length=0.025, strut_diameter=0.0102, stl_only=args.stl_only)
-    else:
-        cfg = Config(cell_size=0.25, offset=0.2, angle_criterion=0.87, sample_length=0.05, strut_diameter=0.03, stl_only=args.stl_only)
+    # The thesis's half cylinder (R 1 in, H 2.5 in) at its real size in millimetres.
+    inch = 25.4
+    if args.full:  # the thesis's own inputs: element side 0.085 in, offset 0.080 in, ~14,000 struts
+        cfg = Config(
+            cell_size=0.085 * inch,
+            offset=0.080 * inch,
+            angle_criterion=0.87,
+            sample_length=0.025 * inch,
+            strut_diameter=0.0102 * inch,
+            stl_only=args.stl_only,
+        )
+    else:  # a coarser cell that prints on a desktop machine and runs in about a minute
+        cfg = Config(
+            cell_size=0.25 * inch,
+            offset=0.2 * inch,
+            angle_criterion=0.87,
+            sample_length=0.05 * inch,
+            strut_diameter=0.03 * inch,
+            stl_only=args.stl_only,
+        )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    res = run(half_cylinder(), cfg, args.out, progress=_progress())
+    res = run(half_cylinder(radius=inch, height=2.5 * inch), cfg, args.out, progress=_progress())
     _print_summary(res, False)
     return 0
 

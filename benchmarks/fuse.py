@@ -1,0 +1,190 @@
+"""B-rep and STL at lattice sizes of about 100, 1,000, 5,000 and 10,000 struts, beside a plain one-shot fuse.
+
+Run: python benchmarks/fuse.py [--sizes 100,1000,5000,10000] [--peer-timeout 300]
+
+Lattices are the thesis cell on the thesis's half cylinder (strut diameter 12 %
+of the cell side), with the cell side chosen to give each strut count. Every
+case runs in its own subprocess so that peak memory (``ru_maxrss`` of the case
+and its worker children) is its own:
+
+* ours: the whole ``cqcell run`` (mesh, offset, cells, graph, fused STEP with
+  re-import check, watertight STL and 3MF);
+* peer: one ``BRepAlgoAPI_Fuse`` of the same cylinders and node spheres,
+  parallel and with oriented boxes, up to the size at which it no longer
+  finishes within the timeout;
+* manifold3d: a plain batch union of the same primitives (our STL minus the
+  float32 clean-up and checks).
+
+Times are wall-clock on a shared 2-core machine: read the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def _graph_for(target: int):
+    from cqcell.config import Config
+    from cqcell.pipeline import graph_stage, mesh_stage, prepare
+    from cqcell.shapes import half_cylinder
+
+    def build(L):
+        cfg = Config(cell_size=L, offset=0.94 * L, angle_criterion=0.87, sample_length=min(0.025, L / 3), strut_diameter=0.12 * L, cell="thesis")
+        s, rep = prepare(half_cylinder(), cfg)
+        res = mesh_stage(s, rep, cfg, {})
+        graph_stage(res)
+        return cfg, res
+
+    lo, hi = 0.05, 1.2  # cell sides bracketing 10^5 .. 10^2 struts
+    best = None
+    for _ in range(14):
+        mid = np.sqrt(lo * hi)
+        cfg, res = build(mid)
+        n = len(res.graph.struts)
+        if best is None or abs(np.log(n / target)) < abs(np.log(len(best[1].graph.struts) / target)):
+            best = (cfg, res)
+        if abs(n / target - 1) < 0.08:
+            break
+        if n > target:
+            lo = mid
+        else:
+            hi = mid
+    return best
+
+
+def case_ours(target: int) -> dict:
+    from cqcell.pipeline import run
+    from cqcell.shapes import half_cylinder
+
+    cfg, res = _graph_for(target)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        out = run(half_cylinder(), cfg, tmp, figures=False)
+        wall = time.perf_counter() - t0
+    rep = out.report
+    return {
+        "struts": len(out.graph.struts),
+        "cell_size": cfg.cell_size,
+        "seconds": wall,
+        "brep_seconds": rep["timings_s"]["brep"],
+        "stl_seconds": rep["timings_s"]["stl"],
+        "step_ok": rep["brep"]["step_reimport"]["ok"],
+        "stl_ok": rep["stl"]["ok"],
+        "stl_over_step_volume": rep["brep"]["stl_volume_over_step"],
+    }
+
+
+def case_peer(target: int) -> dict:
+    """One BRepAlgoAPI_Fuse of full cylinders and node spheres."""
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopTools import TopTools_ListOfShape
+
+    from cqcell.cad.solids import count, is_valid, node_solid, strut_solid, volume
+    from cqcell.truss.nodes import node_radii
+
+    _, res = _graph_for(target)
+    g = res.graph
+    R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3, max_node_scale=1.3)
+    shapes = [strut_solid(g.nodes[a], g.nodes[b], r0, r1) for (a, b), (r0, r1) in zip(g.struts, g.radii_ends)]
+    shapes += [node_solid(g.nodes[v], R[v]) for v in np.unique(g.struts)]
+    t0 = time.perf_counter()
+    args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
+    args.Append(shapes[0])
+    for s in shapes[1:]:
+        tools.Append(s)
+    f = BRepAlgoAPI_Fuse()
+    f.SetArguments(args)
+    f.SetTools(tools)
+    f.SetRunParallel(True)
+    f.SetUseOBB(True)
+    f.Build()
+    shape = f.Shape()
+    wall = time.perf_counter() - t0
+    return {"struts": len(g.struts), "seconds": wall, "solids": count(shape, TopAbs_SOLID), "valid": bool(is_valid(shape)), "volume": volume(shape)}
+
+
+def case_manifold(target: int) -> dict:
+    from cqcell.mesh_out.stl import lattice_manifold, to_trimesh
+    from cqcell.truss.nodes import node_radii
+
+    _, res = _graph_for(target)
+    g = res.graph
+    R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3)
+    t0 = time.perf_counter()
+    mesh = to_trimesh(lattice_manifold(g.nodes, g.struts, g.radii_ends, R, 24))
+    return {"struts": len(g.struts), "seconds": time.perf_counter() - t0, "watertight": bool(mesh.is_watertight)}
+
+
+CASES = {"ours": case_ours, "peer": case_peer, "manifold": case_manifold}
+
+
+def _run_case(kind: str, target: int, timeout: float) -> dict:
+    code = (
+        "import json, resource, sys; sys.path.insert(0, 'benchmarks'); import fuse; "
+        f"r = fuse.CASES[{kind!r}]({target}); "
+        "r['peak_mb'] = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024; "
+        "print('RESULT ' + json.dumps(r))"
+    )
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"timeout": True, "seconds": time.perf_counter() - t0}
+    for line in p.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    return {"error": (p.stderr.strip().splitlines() or ["no output"])[-1][:100]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="100,1000,5000,10000")
+    ap.add_argument("--peer-timeout", type=float, default=300.0)
+    ap.add_argument("--json", metavar="FILE")
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    rows = []
+    peer_done = True
+    for n in sizes:
+        ours = _run_case("ours", n, 3600)
+        peer = _run_case("peer", n, args.peer_timeout) if peer_done else {"skipped": True}
+        if peer.get("timeout"):
+            peer_done = False
+        man = _run_case("manifold", n, 3600)
+        rows.append({"target": n, "ours": ours, "peer": peer, "manifold": man})
+        print(json.dumps(rows[-1]), flush=True)
+    print()
+    print(f"{'struts':>7s} {'ours run s':>10s} {'ours MB':>8s} {'B-rep s':>8s} {'STL s':>6s} {'one-shot fuse s':>16s} {'fuse MB':>8s} {'result':>14s} {'speed-up':>9s} {'manifold union s':>17s}")
+    for r in rows:
+        o, p, m = r["ours"], r["peer"], r["manifold"]
+        if "seconds" not in o or "struts" not in o:
+            print(f"{r['target']:>7d} ours failed: {o}")
+            continue
+        if "struts" in p:
+            ps, pm = f"{p['seconds']:.1f}", f"{p['peak_mb']:.0f}"
+            res = f"{p['solids']} solid{'s' if p['solids'] != 1 else ''}{'' if p['valid'] else ', invalid'}"
+            speed = f"{p['seconds'] / o['seconds']:.1f}x"
+        elif p.get("timeout"):
+            ps, pm, res, speed = f">{args.peer_timeout:.0f}", "-", "timed out", f">{args.peer_timeout / o['seconds']:.1f}x"
+        else:
+            ps, pm, res, speed = "-", "-", "not run", "-"
+        ok = "" if o["step_ok"] and o["stl_ok"] else " (CHECK FAILED)"
+        print(
+            f"{o['struts']:>7d} {o['seconds']:>10.1f} {o['peak_mb']:>8.0f} {o['brep_seconds']:>8.1f} {o['stl_seconds']:>6.1f} {ps:>16s} {pm:>8s} {res:>14s} {speed:>9s} {m.get('seconds', float('nan')):>17.1f}{ok}"
+        )
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,189 @@
+"""The eight thesis examples and the two sensitivity studies: our statistics beside the thesis's and a peer's.
+
+Run: python benchmarks/thesis_tables.py [--peers] [--markdown]
+
+For every example at the thesis's inputs (element side, angle criterion,
+sample length from shared/reference/thesis_tables.json) it prints the surface
+mesh statistics (Table 4-4 quantities), the offset statistics of both methods
+and their times, and the ratio of our whole ``mesh`` stage time (read, sample,
+mesh, offset) to the thesis's fast-offset time alone. With ``--peers`` it also
+meshes the same surfaces with gmsh (Algorithm 8 + Blossom recombination and
+Algorithm 11) when gmsh is installed, in the same process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cqcell.config import OffsetMethod
+from cqcell.mesh.build import build_surface_mesh
+from cqcell.mesh.quality import mesh_area, quad_skew_aspect, side_lengths
+from cqcell.offset.distance import closest_points
+from cqcell.offset.layers import offset_layers
+from cqcell.shapes import EXAMPLES
+from cqcell.surface.load import surface_from_triangles
+from cqcell.surface.sampling import sample
+
+TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "thesis_tables.json"
+
+
+def mesh_example(name, L, crit, ls):
+    t0 = time.perf_counter()
+    s, _ = surface_from_triangles(EXAMPLES[name]())
+    smp = sample(s, ls)
+    m = build_surface_mesh(s, smp, L, crit)
+    t_mesh = time.perf_counter() - t0
+    skew, ar = quad_skew_aspect(m.points[m.quads])
+    sides = side_lengths(m.points, m.quads).ravel()
+    c = m.conformity()
+    return s, smp, m, t_mesh, {
+        "partitions": m.partitions.count,
+        "quads": len(m.quads),
+        "tris": len(m.tris),
+        "pct_tris": 100 * len(m.tris) / max(1, len(m.tris) + len(m.quads)),
+        "skew_mean": float(skew.mean()),
+        "skew_max": float(skew.max()),
+        "ar_mean": float(ar.mean()),
+        "ar_max": float(ar.max()),
+        "side_pct": float(100 * sides.mean() / L),
+        "side_std_pct": float(100 * sides.std() / L),
+        "coverage": float(mesh_area(m.points, m.quads, m.tris) / s.area),
+        "conforming": all(v == 0 for v in c.values()),
+    }
+
+
+def offset_example(s, smp, m, D, method):
+    off = offset_layers(s, smp, m.points, m.kind, m.ref, [m.quads, m.tris], D, method=method)
+    p = off.layers[0]
+    corner = np.linalg.norm(p - m.points, axis=1)
+    true, _, _ = closest_points(s, p)
+    return off.seconds, {"min": corner.min() / D, "max": corner.max() / D, "mean": corner.mean() / D, "std": corner.std() / D, "true_min": true.min() / D}
+
+
+def gmsh_peer(surface, L, algorithm):
+    """Mesh the same triangles with gmsh (classify + reparametrise) and recombine into quads."""
+    import gmsh
+
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    try:
+        gmsh.model.add("peer")
+        v = surface.vertices
+        tags = np.arange(1, len(v) + 1)
+        gmsh.model.addDiscreteEntity(2, 1)
+        gmsh.model.mesh.addNodes(2, 1, tags.tolist(), v.ravel().tolist())
+        gmsh.model.mesh.addElementsByType(1, 2, [], (surface.faces + 1).ravel().tolist())
+        gmsh.model.mesh.classifySurfaces(np.pi / 4, True, True, np.pi)
+        gmsh.model.mesh.createGeometry()
+        gmsh.option.setNumber("Mesh.MeshSizeMin", L)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", L)
+        gmsh.option.setNumber("Mesh.Algorithm", algorithm)
+        gmsh.option.setNumber("Mesh.RecombineAll", 1)
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
+        if algorithm == 11:
+            gmsh.option.setNumber("Mesh.MeshSizeMin", 2 * L)
+            gmsh.option.setNumber("Mesh.MeshSizeMax", 2 * L)
+        t0 = time.perf_counter()
+        gmsh.model.mesh.generate(2)
+        dt = time.perf_counter() - t0
+        nt, coords, _ = gmsh.model.mesh.getNodes()
+        pts = np.zeros((int(nt.max()) + 1, 3))
+        pts[nt.astype(int)] = coords.reshape(-1, 3)
+        types, _, conn = gmsh.model.mesh.getElements(2)
+        quads = np.zeros((0, 4), int)
+        tris = np.zeros((0, 3), int)
+        for t, c in zip(types, conn):
+            if t == 3:
+                quads = c.astype(int).reshape(-1, 4)
+            elif t == 2:
+                tris = c.astype(int).reshape(-1, 3)
+        skew, ar = quad_skew_aspect(pts[quads]) if len(quads) else (np.zeros(1), np.ones(1))
+        sides = side_lengths(pts, quads).ravel() if len(quads) else np.zeros(1)
+        return {
+            "quads": len(quads), "tris": len(tris), "pct_tris": 100 * len(tris) / max(1, len(tris) + len(quads)),
+            "skew_mean": float(skew.mean()), "ar_mean": float(ar.mean()), "side_pct": float(100 * sides.mean() / L), "seconds": dt,
+        }
+    except Exception as exc:  # a peer that fails on a surface is reported, not fatal
+        return {"error": str(exc).splitlines()[0][:60]}
+    finally:
+        gmsh.finalize()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--peers", action="store_true", help="also run gmsh where installed")
+    ap.add_argument("--json", metavar="FILE", help="write all figures to a JSON file")
+    args = ap.parse_args()
+    tables = json.loads(TABLES.read_text())
+    results = []
+    print("Surface mesh: cqcell / thesis (Table 5-1 quantities)")
+    print(f"{'example':14s} {'parts':>7s} {'quads':>11s} {'% tris':>11s} {'mean skew':>13s} {'mean AR':>15s} {'side %L':>13s} {'cover':>6s} {'conf':>5s}")
+    rows_off = []
+    for ex in tables["examples"]:
+        inp, th = ex["inputs"], ex["mesh"]
+        s, smp, m, t_mesh, st = mesh_example(ex["name"], inp["element_side"], inp["angle_criterion_rad"], inp["sample_length"])
+        th_pct = 100 * th["tris"] / (th["tris"] + th["quads"])
+        th_side = th["side"]["mean"] / inp["element_side"] * 100 if "side" in th else th["side_percent_of_desired"]["mean"]
+        print(
+            f"{ex['name']:14s} {st['partitions']:>3d}/{ex['partitions']:<3d} {st['quads']:>5d}/{th['quads']:<5d} "
+            f"{st['pct_tris']:>5.1f}/{th_pct:<5.1f} {st['skew_mean']:>6.2f}/{th['skew']['mean']:<6.2f} "
+            f"{st['ar_mean']:>7.3f}/{th['aspect_ratio']['mean']:<7.3f} {st['side_pct']:>6.1f}/{th_side:<6.1f} {100 * st['coverage']:>5.1f} {'yes' if st['conforming'] else 'NO':>5s}"
+        )
+        fast_s, fast = offset_example(s, smp, m, inp["offset"], OffsetMethod.FAST)
+        pc_s, pc = offset_example(s, smp, m, inp["offset"], OffsetMethod.POINTCLOUD)
+        rows_off.append((ex, t_mesh + fast_s, fast_s, fast, pc_s, pc))
+        rec = {"name": ex["name"], "mesh": st, "mesh_seconds": t_mesh, "fast": fast, "fast_seconds": fast_s, "pointcloud": pc, "pointcloud_seconds": pc_s}
+        if args.peers:
+            try:
+                import gmsh  # noqa: F401
+
+                rec["gmsh8"] = gmsh_peer(s, inp["element_side"], 8)
+                rec["gmsh11"] = gmsh_peer(s, inp["element_side"], 11)
+            except ImportError:
+                pass
+        results.append(rec)
+
+    print("\nOffset (corner-to-corner distance / D) and times; ratio = thesis fast-offset time / our whole mesh stage")
+    print(f"{'example':14s} {'fast mean':>10s} {'fast max':>9s} {'true min':>9s} {'thesis mean':>12s} {'thesis max':>11s} {'ours s':>7s} {'thesis s':>9s} {'ratio':>8s} {'pc mean':>8s} {'pc s':>6s} {'thesis pc s':>12s}")
+    for ex, t_all, fast_s, fast, pc_s, pc in rows_off:
+        D = ex["inputs"]["offset"]
+        tf = ex["offset_fast"]
+        print(
+            f"{ex['name']:14s} {fast['mean']:>10.5f} {fast['max']:>9.4f} {fast['true_min']:>9.5f} {tf['mean'] / D:>12.5f} {tf['max'] / D:>11.4f} "
+            f"{t_all:>7.2f} {tf['time_s']:>9.0f} {tf['time_s'] / t_all:>8.0f} {pc['mean']:>8.5f} {pc_s:>6.2f} {ex['offset_original']['time_s']:>12.0f}"
+        )
+
+    if args.peers and any("gmsh8" in r for r in results):
+        print("\nPeer quad meshers on the same STL triangles (same process): % tris, mean skew, mean AR, side %L")
+        for r in results:
+            for key, label in (("gmsh8", "gmsh 8+Blossom"), ("gmsh11", "gmsh 11")):
+                g = r.get(key, {})
+                if "error" in g:
+                    print(f"{r['name']:14s} {label:15s} failed: {g['error']}")
+                elif g:
+                    print(f"{r['name']:14s} {label:15s} {g['pct_tris']:6.1f} {g['skew_mean']:7.2f} {g['ar_mean']:7.3f} {g['side_pct']:7.1f}")
+            print(f"{r['name']:14s} {'cqcell':15s} {r['mesh']['pct_tris']:6.1f} {r['mesh']['skew_mean']:7.2f} {r['mesh']['ar_mean']:7.3f} {r['mesh']['side_pct']:7.1f}")
+
+    # Sensitivity studies on example 3 (Tables 4-29 and 4-30).
+    ex3 = next(e for e in tables["examples"] if e["name"] == "plane_concave")
+    sm = tables["sensitivity_mesh_size"]
+    print("\nTable 4-29 (example 3, sampling criterion 40): element side -> quads, tris, mean skew, mean AR (cqcell / thesis)")
+    for k, L in enumerate(sm["element_side"]):
+        _, _, _, _, st = mesh_example("plane_concave", L, ex3["inputs"]["angle_criterion_rad"], 9 / 40)
+        print(f"  L={L:.2f}: {st['quads']:5d}/{sm['quads'][k]:<5d} {st['tris']:4d}/{sm['tris'][k]:<4d} {st['skew_mean']:6.2f}/{sm['skew_mean'][k]:<6.2f} {st['ar_mean']:6.3f}/{sm['aspect_ratio_mean'][k]:<6.3f}")
+    ss = tables["sensitivity_sampling"]
+    print("Table 4-30 (example 3, element side 0.425): sampling criterion -> quads, tris, mean skew, mean AR (cqcell / thesis)")
+    for k, n in enumerate(ss["sampling_criterion"]):
+        _, _, _, _, st = mesh_example("plane_concave", 0.425, ex3["inputs"]["angle_criterion_rad"], 9 / n)
+        print(f"  N={n:2d}: {st['quads']:5d}/{ss['quads'][k]:<5d} {st['tris']:4d}/{ss['tris'][k]:<4d} {st['skew_mean']:6.2f}/{ss['skew_mean'][k]:<6.2f} {st['ar_mean']:6.3f}/{ss['aspect_ratio_mean'][k]:<6.3f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
