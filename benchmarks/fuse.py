@@ -37,7 +37,9 @@ def _graph_for(target: int):
     from cqcell.shapes import half_cylinder
 
     def build(L):
-        cfg = Config(cell_size=L, offset=0.94 * L, angle_criterion=0.87, sample_length=min(0.025, L / 3), strut_diameter=0.12 * L, cell="thesis")
+        cfg = Config(
+            cell_size=L, offset=0.94 * L, angle_criterion=0.87, sample_length=min(0.025, L / 3), strut_diameter=0.12 * L, cell="thesis"
+        )
         s, rep = prepare(half_cylinder(), cfg)
         res = mesh_stage(s, rep, cfg, {})
         graph_stage(res)
@@ -109,7 +111,13 @@ def case_peer(target: int) -> dict:
     f.Build()
     shape = f.Shape()
     wall = time.perf_counter() - t0
-    return {"struts": len(g.struts), "seconds": wall, "solids": count(shape, TopAbs_SOLID), "valid": bool(is_valid(shape)), "volume": volume(shape)}
+    return {
+        "struts": len(g.struts),
+        "seconds": wall,
+        "solids": count(shape, TopAbs_SOLID),
+        "valid": bool(is_valid(shape)),
+        "volume": volume(shape),
+    }
 
 
 def case_manifold(target: int) -> dict:
@@ -163,7 +171,9 @@ def main() -> None:
         rows.append({"target": n, "ours": ours, "peer": peer, "manifold": man})
         print(json.dumps(rows[-1]), flush=True)
     print()
-    print(f"{'struts':>7s} {'ours run s':>10s} {'ours MB':>8s} {'B-rep s':>8s} {'STL s':>6s} {'one-shot fuse s':>16s} {'fuse MB':>8s} {'result':>14s} {'speed-up':>9s} {'manifold union s':>17s}")
+    print(
+        f"{'struts':>7s} {'ours run s':>10s} {'ours MB':>8s} {'B-rep s':>8s} {'STL s':>6s} {'one-shot fuse s':>16s} {'fuse MB':>8s} {'result':>14s} {'speed-up':>9s} {'manifold union s':>17s}"
+    )
     for r in rows:
         o, p, m = r["ours"], r["peer"], r["manifold"]
         if "seconds" not in o or "struts" not in o:

@@ -41,20 +41,26 @@ def mesh_example(name, L, crit, ls):
     skew, ar = quad_skew_aspect(m.points[m.quads])
     sides = side_lengths(m.points, m.quads).ravel()
     c = m.conformity()
-    return s, smp, m, t_mesh, {
-        "partitions": m.partitions.count,
-        "quads": len(m.quads),
-        "tris": len(m.tris),
-        "pct_tris": 100 * len(m.tris) / max(1, len(m.tris) + len(m.quads)),
-        "skew_mean": float(skew.mean()),
-        "skew_max": float(skew.max()),
-        "ar_mean": float(ar.mean()),
-        "ar_max": float(ar.max()),
-        "side_pct": float(100 * sides.mean() / L),
-        "side_std_pct": float(100 * sides.std() / L),
-        "coverage": float(mesh_area(m.points, m.quads, m.tris) / s.area),
-        "conforming": all(v == 0 for v in c.values()),
-    }
+    return (
+        s,
+        smp,
+        m,
+        t_mesh,
+        {
+            "partitions": m.partitions.count,
+            "quads": len(m.quads),
+            "tris": len(m.tris),
+            "pct_tris": 100 * len(m.tris) / max(1, len(m.tris) + len(m.quads)),
+            "skew_mean": float(skew.mean()),
+            "skew_max": float(skew.max()),
+            "ar_mean": float(ar.mean()),
+            "ar_max": float(ar.max()),
+            "side_pct": float(100 * sides.mean() / L),
+            "side_std_pct": float(100 * sides.std() / L),
+            "coverage": float(mesh_area(m.points, m.quads, m.tris) / s.area),
+            "conforming": all(v == 0 for v in c.values()),
+        },
+    )
 
 
 def offset_example(s, smp, m, D, method):
@@ -62,7 +68,13 @@ def offset_example(s, smp, m, D, method):
     p = off.layers[0]
     corner = np.linalg.norm(p - m.points, axis=1)
     true, _, _ = closest_points(s, p)
-    return off.seconds, {"min": corner.min() / D, "max": corner.max() / D, "mean": corner.mean() / D, "std": corner.std() / D, "true_min": true.min() / D}
+    return off.seconds, {
+        "min": corner.min() / D,
+        "max": corner.max() / D,
+        "mean": corner.mean() / D,
+        "std": corner.std() / D,
+        "true_min": true.min() / D,
+    }
 
 
 def gmsh_peer(surface, L, algorithm):
@@ -105,8 +117,13 @@ def gmsh_peer(surface, L, algorithm):
         skew, ar = quad_skew_aspect(pts[quads]) if len(quads) else (np.zeros(1), np.ones(1))
         sides = side_lengths(pts, quads).ravel() if len(quads) else np.zeros(1)
         return {
-            "quads": len(quads), "tris": len(tris), "pct_tris": 100 * len(tris) / max(1, len(tris) + len(quads)),
-            "skew_mean": float(skew.mean()), "ar_mean": float(ar.mean()), "side_pct": float(100 * sides.mean() / L), "seconds": dt,
+            "quads": len(quads),
+            "tris": len(tris),
+            "pct_tris": 100 * len(tris) / max(1, len(tris) + len(quads)),
+            "skew_mean": float(skew.mean()),
+            "ar_mean": float(ar.mean()),
+            "side_pct": float(100 * sides.mean() / L),
+            "seconds": dt,
         }
     except Exception as exc:  # a peer that fails on a surface is reported, not fatal
         return {"error": str(exc).splitlines()[0][:60]}
@@ -122,7 +139,9 @@ def main() -> None:
     tables = json.loads(TABLES.read_text())
     results = []
     print("Surface mesh: cqcell / thesis (Table 5-1 quantities)")
-    print(f"{'example':14s} {'parts':>7s} {'quads':>11s} {'% tris':>11s} {'mean skew':>13s} {'mean AR':>15s} {'side %L':>13s} {'cover':>6s} {'conf':>5s}")
+    print(
+        f"{'example':14s} {'parts':>7s} {'quads':>11s} {'% tris':>11s} {'mean skew':>13s} {'mean AR':>15s} {'side %L':>13s} {'cover':>6s} {'conf':>5s}"
+    )
     rows_off = []
     for ex in tables["examples"]:
         inp, th = ex["inputs"], ex["mesh"]
@@ -137,7 +156,15 @@ def main() -> None:
         fast_s, fast = offset_example(s, smp, m, inp["offset"], OffsetMethod.FAST)
         pc_s, pc = offset_example(s, smp, m, inp["offset"], OffsetMethod.POINTCLOUD)
         rows_off.append((ex, t_mesh + fast_s, fast_s, fast, pc_s, pc))
-        rec = {"name": ex["name"], "mesh": st, "mesh_seconds": t_mesh, "fast": fast, "fast_seconds": fast_s, "pointcloud": pc, "pointcloud_seconds": pc_s}
+        rec = {
+            "name": ex["name"],
+            "mesh": st,
+            "mesh_seconds": t_mesh,
+            "fast": fast,
+            "fast_seconds": fast_s,
+            "pointcloud": pc,
+            "pointcloud_seconds": pc_s,
+        }
         if args.peers:
             try:
                 import gmsh  # noqa: F401
@@ -149,7 +176,9 @@ def main() -> None:
         results.append(rec)
 
     print("\nOffset (corner-to-corner distance / D) and times; ratio = thesis fast-offset time / our whole mesh stage")
-    print(f"{'example':14s} {'fast mean':>10s} {'fast max':>9s} {'true min':>9s} {'thesis mean':>12s} {'thesis max':>11s} {'ours s':>7s} {'thesis s':>9s} {'ratio':>8s} {'pc mean':>8s} {'pc s':>6s} {'thesis pc s':>12s}")
+    print(
+        f"{'example':14s} {'fast mean':>10s} {'fast max':>9s} {'true min':>9s} {'thesis mean':>12s} {'thesis max':>11s} {'ours s':>7s} {'thesis s':>9s} {'ratio':>8s} {'pc mean':>8s} {'pc s':>6s} {'thesis pc s':>12s}"
+    )
     for ex, t_all, fast_s, fast, pc_s, pc in rows_off:
         D = ex["inputs"]["offset"]
         tf = ex["offset_fast"]
@@ -166,8 +195,12 @@ def main() -> None:
                 if "error" in g:
                     print(f"{r['name']:14s} {label:15s} failed: {g['error']}")
                 elif g:
-                    print(f"{r['name']:14s} {label:15s} {g['pct_tris']:6.1f} {g['skew_mean']:7.2f} {g['ar_mean']:7.3f} {g['side_pct']:7.1f}")
-            print(f"{r['name']:14s} {'cqcell':15s} {r['mesh']['pct_tris']:6.1f} {r['mesh']['skew_mean']:7.2f} {r['mesh']['ar_mean']:7.3f} {r['mesh']['side_pct']:7.1f}")
+                    print(
+                        f"{r['name']:14s} {label:15s} {g['pct_tris']:6.1f} {g['skew_mean']:7.2f} {g['ar_mean']:7.3f} {g['side_pct']:7.1f}"
+                    )
+            print(
+                f"{r['name']:14s} {'cqcell':15s} {r['mesh']['pct_tris']:6.1f} {r['mesh']['skew_mean']:7.2f} {r['mesh']['ar_mean']:7.3f} {r['mesh']['side_pct']:7.1f}"
+            )
 
     # Sensitivity studies on example 3 (Tables 4-29 and 4-30).
     ex3 = next(e for e in tables["examples"] if e["name"] == "plane_concave")
@@ -175,12 +208,16 @@ def main() -> None:
     print("\nTable 4-29 (example 3, sampling criterion 40): element side -> quads, tris, mean skew, mean AR (cqcell / thesis)")
     for k, L in enumerate(sm["element_side"]):
         _, _, _, _, st = mesh_example("plane_concave", L, ex3["inputs"]["angle_criterion_rad"], 9 / 40)
-        print(f"  L={L:.2f}: {st['quads']:5d}/{sm['quads'][k]:<5d} {st['tris']:4d}/{sm['tris'][k]:<4d} {st['skew_mean']:6.2f}/{sm['skew_mean'][k]:<6.2f} {st['ar_mean']:6.3f}/{sm['aspect_ratio_mean'][k]:<6.3f}")
+        print(
+            f"  L={L:.2f}: {st['quads']:5d}/{sm['quads'][k]:<5d} {st['tris']:4d}/{sm['tris'][k]:<4d} {st['skew_mean']:6.2f}/{sm['skew_mean'][k]:<6.2f} {st['ar_mean']:6.3f}/{sm['aspect_ratio_mean'][k]:<6.3f}"
+        )
     ss = tables["sensitivity_sampling"]
     print("Table 4-30 (example 3, element side 0.425): sampling criterion -> quads, tris, mean skew, mean AR (cqcell / thesis)")
     for k, n in enumerate(ss["sampling_criterion"]):
         _, _, _, _, st = mesh_example("plane_concave", 0.425, ex3["inputs"]["angle_criterion_rad"], 9 / n)
-        print(f"  N={n:2d}: {st['quads']:5d}/{ss['quads'][k]:<5d} {st['tris']:4d}/{ss['tris'][k]:<4d} {st['skew_mean']:6.2f}/{ss['skew_mean'][k]:<6.2f} {st['ar_mean']:6.3f}/{ss['aspect_ratio_mean'][k]:<6.3f}")
+        print(
+            f"  N={n:2d}: {st['quads']:5d}/{ss['quads'][k]:<5d} {st['tris']:4d}/{ss['tris'][k]:<4d} {st['skew_mean']:6.2f}/{ss['skew_mean'][k]:<6.2f} {st['ar_mean']:6.3f}/{ss['aspect_ratio_mean'][k]:<6.3f}"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))
 

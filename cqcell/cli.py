@@ -91,6 +91,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
     out.add_argument("--segments", type=_positive_int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
     out.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes for the B-rep fuse (default 2)")
+    fe = p.add_argument_group("finite elements")
+    fe.add_argument("--fem", action="store_true", default=None, help="write lattice_beams.inp (beams) and cells.inp (C3D8/C3D6)")
+    fe.add_argument("--solve", action="store_true", default=None, help="with --fem: run CalculiX ccx and write fem.json")
+    fe.add_argument("--material", metavar="NAME", help="ti6al4v (default), 316l, alsi10mg, in718, pa12 or resin")
+    fe.add_argument("--youngs-modulus", type=float, metavar="E", help="Young's modulus in MPa (with --poisson, instead of --material)")
+    fe.add_argument("--poisson", type=float, metavar="NU", help="Poisson's ratio")
     p.add_argument("--config", metavar="FILE.toml", help="read parameters from a TOML file; flags override it")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success (errors and warnings still go to stderr)")
     p.add_argument("-v", "--verbose", action="store_true", help="log each stage on stderr")
@@ -138,6 +144,11 @@ _FLAG_TO_FIELD = {
     "stl_only": "stl_only",
     "segments": "segments",
     "workers": "workers",
+    "fem": "fem",
+    "solve": "solve",
+    "material": "material",
+    "youngs_modulus": "youngs_modulus",
+    "poisson": "poisson",
 }
 
 

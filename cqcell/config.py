@@ -91,6 +91,8 @@ class Config:
     fem: bool = False
     solve: bool = False
     material: str = "ti6al4v"
+    youngs_modulus: float | None = None
+    poisson: float | None = None
 
     def __post_init__(self) -> None:
         for name, enum_type in _ENUM_FIELDS.items():

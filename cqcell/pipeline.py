@@ -342,6 +342,20 @@ def write_outputs(res: Result, stage: Staging, stl_name: str = "lattice.stl", st
             from .errors import ExportError
 
             raise ExportError(f"{step_name} did not re-import as one valid solid of the same volume ({chk})")
+    if cfg.fem and res.graph is not None:
+        from .fem import beam_model, cells_model, material, solve
+
+        mat = material(cfg.material, cfg.youngs_modulus, cfg.poisson)
+        displacement = 0.01 * cfg.offset * cfg.layers  # 1 % compression of the layer
+        text, sets = beam_model(res.graph, res.surface, mat, displacement)
+        files.atomic_bytes(stage.path("lattice_beams.inp"), text.encode())
+        files.atomic_bytes(stage.path("cells.inp"), cells_model(res.cells).encode())
+        if cfg.solve:
+            with _timed(res.report, "fem"):
+                fem = solve(text, sets, displacement)
+            fem.update(material=mat.name, E=mat.E, nu=mat.nu)
+            res.report["fem"] = fem
+            files.write_json(stage.path("fem.json"), fem)
     files.write_json(stage.path("report.json"), res.report)
 
 

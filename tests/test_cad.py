@@ -116,3 +116,53 @@ def test_api_returns_workplane_with_assembly():
     assert res.val().isValid() and len(res.solids().vals()) == 1
     assert isinstance(res.assembly, cq.Assembly) and "layer_0" in [c.name for c in res.assembly.children]
     assert res.graph is not None and res.surface_mesh is not None and res.stl_mesh is not None
+
+
+@pytest.mark.parametrize("cell, layers, lo, hi", [("simple_cubic", 1, 3.8, 4.2), ("kelvin", 2, 4.5, 17.0)])
+def test_calculix_stiffness_scales_with_diameter(tmp_path, cell, layers, lo, hi):
+    """Doubling d multiplies the stiffness by ~4 (struts in tension/compression) up to ~16 (bending).
+
+    Simple cubic under compression normal to the layer loads its normal struts axially: d^2, ratio
+    4 within 5 % (beam shear and the finite mid-node mesh). The Kelvin cell bends; in this clamped
+    layer the ratio measured 5.6 (d^2.5): we require more than stretching (4.5) and at most d^4.
+    """
+    if shutil.which("ccx") is None:
+        pytest.skip("CalculiX ccx is not installed (Debian package calculix-ccx; .ci/run installs it)")
+    import json
+
+    from cqcell.cli import main
+
+    from .conftest import grid_tris, write_binary_stl
+
+    stl = write_binary_stl(tmp_path / "p.stl", grid_tris(3, 3, size=10.0))
+    k = []
+    for d in (0.4, 0.8):
+        out = tmp_path / f"d{d}"
+        argv = ["mesh", stl, "--cell-size", 10, "--offset", 10, "--layers", layers, "--out", out, "-q"]
+        assert main([str(a) for a in argv]) == 0  # the mesh alone writes no beams
+        argv = [
+            "run",
+            stl,
+            "--cell-size",
+            10,
+            "--offset",
+            10,
+            "--layers",
+            layers,
+            "--cell",
+            cell,
+            "--strut-diameter",
+            d,
+            "--stl-only",
+            "--fem",
+            "--solve",
+            "--out",
+            out,
+            "-q",
+        ]
+        assert main([str(a) for a in argv]) == 0
+        fem = json.loads((out / "fem.json").read_text())
+        assert fem["stiffness"] > 0 and fem["max_von_mises"] > 0
+        assert (out / "lattice_beams.inp").exists() and (out / "cells.inp").exists()
+        k.append(fem["stiffness"])
+    assert lo <= k[1] / k[0] <= hi

@@ -49,7 +49,10 @@ def _check_pipeline(tris, L, D, crit, with_stl=False):
 
 @SETTINGS
 @given(
-    a=st.floats(0.0, 0.6), kx=st.floats(0.2, 1.2), ky=st.floats(0.2, 1.2), phase=st.floats(0, 3.0),
+    a=st.floats(0.0, 0.6),
+    kx=st.floats(0.2, 1.2),
+    ky=st.floats(0.2, 1.2),
+    phase=st.floats(0, 3.0),
 )
 def test_random_height_fields(a, kx, ky, phase):
     tris = grid_tris(12, 10, size=0.5, z=lambda x, y: a * np.sin(kx * x + phase) * np.cos(ky * y))
