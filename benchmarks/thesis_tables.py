@@ -179,7 +179,7 @@ def main() -> None:
     print(
         f"{'example':14s} {'fast mean':>10s} {'fast max':>9s} {'true min':>9s} {'thesis mean':>12s} {'thesis max':>11s} {'ours s':>7s} {'thesis s':>9s} {'ratio':>8s} {'pc mean':>8s} {'pc s':>6s} {'thesis pc s':>12s}"
     )
-    for ex, t_all, fast_s, fast, pc_s, pc in rows_off:
+    for ex, t_all, _fast_s, fast, pc_s, pc in rows_off:
         D = ex["inputs"]["offset"]
         tf = ex["offset_fast"]
         print(

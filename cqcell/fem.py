@@ -89,7 +89,7 @@ def beam_model(g: LatticeGraph, surface: Surface, mat: Material, displacement: f
     sets: dict[tuple[int, bool], list[int]] = {}
     for k, key in enumerate(zip(rbin.tolist(), use_y.tolist())):
         sets.setdefault(key, []).append(k)
-    for n, ((b, y), members) in enumerate(sorted(sets.items())):
+    for n, (_, members) in enumerate(sorted(sets.items())):
         lines.append(f"*ELEMENT, TYPE=B32, ELSET=S{n}")
         lines += [f"{k + 1}, {g.struts[k, 0] + 1}, {n0 + k + 1}, {g.struts[k, 1] + 1}" for k in members]
     lines += ["*ELSET, ELSET=EALL"] + [f"S{n}," for n in range(len(sets))]
