@@ -167,6 +167,13 @@ def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dic
     report["offset"] = offset_statistics(surface, mesh.points, offsets.layers, cfg.offset)
     report["offset"].update(method=offsets.method.value, seconds=offsets.seconds)
     report["cells"] = cell_statistics(cells)
+    if report["cells"]["non_positive_jacobians"]:
+        from .errors import ExportError
+
+        raise ExportError(
+            f"cell check failed: {report['cells']['non_positive_jacobians']} cell(s) have a non-positive Jacobian; "
+            "nothing was written (try a smaller --offset or --cell-size)"
+        )
     return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report)
 
 

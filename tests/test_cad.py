@@ -166,3 +166,24 @@ def test_calculix_stiffness_scales_with_diameter(tmp_path, cell, layers, lo, hi)
         assert (out / "lattice_beams.inp").exists() and (out / "cells.inp").exists()
         k.append(fem["stiffness"])
     assert lo <= k[1] / k[0] <= hi
+
+
+def test_target_density_is_met_by_the_measured_mesh(tmp_path):
+    from cqcell.config import Config
+    from cqcell.pipeline import run
+    from cqcell.shapes import two_planes
+
+    cfg = Config(cell_size=0.5, offset=0.4, angle_criterion=1.0, sample_length=0.1, cell="bcc", target_density=0.08, stl_only=True)
+    res = run(two_planes(), cfg, None)
+    lat = res.report["lattice"]
+    assert lat["relative_density_measured"] == pytest.approx(0.08, rel=0.01)
+
+
+def test_nodes_none_still_fuses_one_solid():
+    g = _graph("bcc", n=1, d=0.1)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, with_nodes=False, workers=1)
+    from OCP.TopAbs import TopAbs_SOLID
+
+    from cqcell.cad.solids import count, is_valid
+
+    assert count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
