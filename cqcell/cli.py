@@ -115,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
     d.add_argument("--full", action="store_true", help="the thesis's own inputs (element side 2.16 mm, ~14,000 struts; minutes)")
     d.add_argument("--stl-only", action="store_true", help="skip the B-rep")
+    r = sub.add_parser("report", help="rebuild report.html (and the figures the saved files allow) in a run's folder")
+    r.add_argument("dir", metavar="DIR", help="the --out folder of a cqcell run")
     c = sub.add_parser("cells", help="list the unit-cell templates")
     c.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
     return p
@@ -334,6 +336,12 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_demo(args)
         if args.command == "cells":
             return _cmd_cells(args)
+        if args.command == "report":
+            from .report.html import regenerate
+
+            for path in regenerate(args.dir):
+                print(f"wrote {path}")
+            return 0
         raise _UsageError(f"unknown command {args.command}")
     except _UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)

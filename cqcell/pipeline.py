@@ -388,9 +388,11 @@ def run(
             write_outputs(res, stage)
             if figures:
                 from .report.figures import write_figures
+                from .report.html import write_report
 
                 with _timed(report, "figures"):
                     write_figures(res, stage.tmp)
+                write_report(stage.tmp, report)
             res.files = stage.commit()
         return res
     except BaseException:

@@ -228,3 +228,17 @@ def test_sweep_writes_one_stl_per_diameter(tmp_path):
     assert dens == sorted(dens) and dens[0] > 0
     assert (out / "sweep.png").stat().st_size > 1000
     assert len(list(out.glob("lattice_d*.stl"))) == 3
+
+
+def test_report_html_and_regeneration(tmp_path):
+    stl = write_binary_stl(tmp_path / "p.stl", two_planes())
+    out = tmp_path / "o"
+    assert main(["run", str(stl), *SMALL, "--cell", "bcc", "--strut-diameter", "0.05", "--stl-only", "--out", str(out), "-q"]) == 0
+    page = (out / "report.html").read_text()
+    assert "Table 4-4" in page and "Table 4-5" in page and "partitions.png" in page and "Stage timings" in page
+    for png in ("partitions.png", "flattened.png", "mesh.png", "offset.png", "lattice.png", "histograms.png"):
+        assert (out / png).stat().st_size > 5000
+    (out / "report.html").unlink()
+    (out / "mesh.png").unlink()
+    assert main(["report", str(out)]) == 0
+    assert (out / "report.html").exists() and (out / "mesh.png").exists()
