@@ -42,3 +42,17 @@ def test_conformity_counts():
     crack = np.ones(6, bool)
     crack[[1, 4]] = False  # nodes 1 and 4 are not on the surface edge: sides touching them must be shared
     assert conformity(quads[:1], np.zeros((0, 3), int), crack)["open_interior_edges"] == 3
+
+
+def test_flat_triangle_is_fixed_by_breaking_its_neighbour():
+    from cqcell.mesh.quality import corner_angles
+    from cqcell.mesh.repair import flip_flat_triangles
+
+    # Triangle 0 has a 160 degree corner at node 2; its neighbour across edge 0-1 is triangle 1.
+    pts = np.array([[0, 0, 0], [2, 0, 0], [1, 0.18, 0], [1, -1.5, 0]], float)
+    tris = np.array([[2, 0, 1], [0, 3, 1]])
+    assert corner_angles(pts[tris]).max() > 135
+    out, n = flip_flat_triangles(pts, tris, np.tile([0.0, 0.0, 1.0], (2, 1)))
+    assert n == 1
+    assert corner_angles(pts[out]).max() < 135
+    assert conformity(np.zeros((0, 4), int), out, np.ones(4, bool))["inconsistent_edges"] == 0

@@ -16,7 +16,7 @@ from .boundary import BoundaryNodes, boundary_nodes
 from .grid import Patch, mesh_partition
 from .partition import Partitions, merge_small, partition
 from .quality import conformity
-from .repair import collapse_short_edges, merge_triangle_pairs, split_flat_quads
+from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
 
 log = logging.getLogger(__name__)
 
@@ -196,6 +196,7 @@ def _quality_checks(points, Q, T, QP, TP, rank, chains_of, L, merge_pairs):
     Q, qn4, T_split, tn_split = split_flat_quads(points, Q, qn4, 135.0)
     T = np.vstack([T, T_split])
     tn4 = np.vstack([tn4, tn_split])
+    T, flips = flip_flat_triangles(points, T, tn4)
     merged = 0
     if merge_pairs and len(T) > 1:
         newq, T_rest, src = merge_triangle_pairs(points, T, tn4[:, :3])
@@ -209,6 +210,7 @@ def _quality_checks(points, Q, T, QP, TP, rank, chains_of, L, merge_pairs):
     repairs = {
         "short_edges_collapsed": int(collapsed),
         "flat_quads_split": int(len(T_split) // 2),
+        "flat_triangles_flipped": int(flips),
         "triangle_pairs_merged": int(merged),
         "quads_before_checks": int(n_q),
         "tris_before_checks": int(n_t),
