@@ -78,8 +78,27 @@ def offset_example(s, smp, m, D, method):
 
 
 def gmsh_peer(surface, L, algorithm):
-    """Mesh the same triangles with gmsh (classify + reparametrise) and recombine into quads."""
+    """gmsh on the same triangles, in its own process: gmsh has crashed the interpreter on some surfaces."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as pool:
+        try:
+            return pool.submit(_gmsh_peer, surface.vertices, surface.faces, L, algorithm).result(timeout=600)
+        except BrokenProcessPool:
+            return {"error": "gmsh crashed"}
+        except TimeoutError:
+            return {"error": "gmsh took over 600 s"}
+
+
+def _gmsh_peer(vertices, faces, L, algorithm):
+    """Mesh the triangles with gmsh (classify + reparametrise) and recombine into quads."""
     import gmsh
+
+    from cqcell.surface.topology import Surface
+
+    surface = Surface(vertices, faces)
 
     gmsh.initialize()
     gmsh.option.setNumber("General.Terminal", 0)
