@@ -336,14 +336,18 @@ def write_outputs(res: Result, stage: Staging, stl_name: str = "lattice.stl", st
     if res.stl_mesh is not None:
         from .mesh_out.stl import write_mesh
 
-        write_mesh(res.stl_mesh, stage.path(stl_name), cfg.units.value)
+        with _timed(res.report, "write_stl"):
+            write_mesh(res.stl_mesh, stage.path(stl_name), cfg.units.value)
         if stl_name == "lattice.stl":
-            write_mesh(res.stl_mesh, stage.path("lattice.3mf"), cfg.units.value)
+            with _timed(res.report, "write_3mf"):
+                write_mesh(res.stl_mesh, stage.path("lattice.3mf"), cfg.units.value)
     if res.solid is not None:
         from .cad.export import check_step, write_step
 
-        write_step(res.solid.shape, stage.path(step_name), cfg.units.value)
-        chk = check_step(stage.path(step_name), res.solid.volume)
+        with _timed(res.report, "write_step"):
+            write_step(res.solid.shape, stage.path(step_name), cfg.units.value)
+        with _timed(res.report, "check_step"):
+            chk = check_step(stage.path(step_name), res.solid.volume)
         res.report.setdefault("brep", {})["step_reimport"] = chk
         if not chk["ok"]:
             from .errors import ExportError
