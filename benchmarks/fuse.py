@@ -85,10 +85,9 @@ def case_ours(target: int) -> dict:
 
 def case_peer(target: int) -> dict:
     """One BRepAlgoAPI_Fuse of full cylinders and node spheres."""
-    from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
     from OCP.TopAbs import TopAbs_SOLID
-    from OCP.TopTools import TopTools_ListOfShape
 
+    from cqcell.cad.fuse import fuse_shapes
     from cqcell.cad.solids import count, is_valid, node_solid, strut_solid, volume
     from cqcell.truss.nodes import node_radii
 
@@ -98,17 +97,7 @@ def case_peer(target: int) -> dict:
     shapes = [strut_solid(g.nodes[a], g.nodes[b], r0, r1) for (a, b), (r0, r1) in zip(g.struts, g.radii_ends)]
     shapes += [node_solid(g.nodes[v], R[v]) for v in np.unique(g.struts)]
     t0 = time.perf_counter()
-    args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
-    args.Append(shapes[0])
-    for s in shapes[1:]:
-        tools.Append(s)
-    f = BRepAlgoAPI_Fuse()
-    f.SetArguments(args)
-    f.SetTools(tools)
-    f.SetRunParallel(True)
-    f.SetUseOBB(True)
-    f.Build()
-    shape = f.Shape()
+    shape = fuse_shapes(shapes)  # the kernel call our hubs use, here on everything at once
     wall = time.perf_counter() - t0
     return {
         "struts": len(g.struts),

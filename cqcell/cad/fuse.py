@@ -98,7 +98,8 @@ def _groups(nodes, struts, R, free, min_free) -> np.ndarray:
 _PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
 
 
-def _fuse(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_Shape:
+def fuse_shapes(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_Shape:
+    """One BRepAlgoAPI_Fuse of all shapes (parallel unless in a worker, oriented boxes, optional glue/fuzzy)."""
     if len(shapes) == 1:
         return shapes[0]
     args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
@@ -139,12 +140,12 @@ def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
         parts.append(node_solid(c, r, sphere_frame(dirs)))
     parts += [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
     for fz in (0.0, fuzzy):
-        hub = _fuse(parts, fuzzy=fz)
+        hub = fuse_shapes(parts, fuzzy=fz)
         if _one_valid_solid(hub):
             return hub
         hub = parts[0]
         for p in parts[1:]:
-            hub = _fuse([hub, p], fuzzy=fz)
+            hub = fuse_shapes([hub, p], fuzzy=fz)
             if not _one_valid_solid(hub):
                 break
         else:
@@ -236,7 +237,7 @@ def fuse_lattice(
     else:
         shape, mode = None, ""
         for glue, name in ((BOPAlgo_GlueFull, "full"), (BOPAlgo_GlueShift, "shift"), (None, "off")):
-            candidate = _fuse(hubs, glue)
+            candidate = fuse_shapes(hubs, glue)
             if count(candidate, TopAbs_SOLID) == 1 and is_valid(candidate):
                 shape, mode = candidate, name
                 break
