@@ -242,3 +242,13 @@ def test_report_html_and_regeneration(tmp_path):
     (out / "mesh.png").unlink()
     assert main(["report", str(out)]) == 0
     assert (out / "report.html").exists() and (out / "mesh.png").exists()
+
+
+def test_absurd_cell_size_refused_in_under_a_second(tmp_path, capsys):
+    stl = write_binary_stl(tmp_path / "s.stl", half_cylinder())  # about 2 units across
+    main(["cells"])  # warm the imports so the timing is the job's own
+    capsys.readouterr()
+    t0 = time.perf_counter()
+    msg = _error(capsys, 2, ["run", stl, "--cell-size", "1e-4", "--offset", "0.1", "--out", tmp_path / "o"])
+    assert time.perf_counter() - t0 < 1.0
+    assert "cells would be built" in msg and "--cell-size of at least" in msg
