@@ -77,19 +77,32 @@ def offset_example(s, smp, m, D, method):
     }
 
 
-def gmsh_peer(surface, L, algorithm):
-    """gmsh on the same triangles, in its own process: gmsh has crashed the interpreter on some surfaces."""
+def gmsh_peer(surface, L, algorithm, timeout: float = 300.0):
+    """gmsh on the same triangles, in its own process: gmsh has crashed or hung the interpreter on some surfaces."""
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures.process import BrokenProcessPool
 
-    with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as pool:
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_gmsh_child, args=(child, surface.vertices, surface.faces, L, algorithm))
+    proc.start()
+    child.close()
+    if parent.poll(timeout):
         try:
-            return pool.submit(_gmsh_peer, surface.vertices, surface.faces, L, algorithm).result(timeout=600)
-        except BrokenProcessPool:
-            return {"error": "gmsh crashed"}
-        except TimeoutError:
-            return {"error": "gmsh took over 600 s"}
+            result = parent.recv()
+        except EOFError:
+            result = {"error": "gmsh crashed"}
+    else:
+        result = {"error": f"gmsh took over {timeout:.0f} s"}
+    proc.terminate()
+    proc.join(5)
+    if proc.exitcode not in (0, None) and "error" not in result:
+        result = {"error": f"gmsh exited with status {proc.exitcode}"}
+    return result
+
+
+def _gmsh_child(conn, vertices, faces, L, algorithm):
+    conn.send(_gmsh_peer(vertices, faces, L, algorithm))
+    conn.close()
 
 
 def _gmsh_peer(vertices, faces, L, algorithm):
