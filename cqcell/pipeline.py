@@ -121,6 +121,33 @@ def _guard_resources(surface: Surface, cfg: Config, increment: float) -> dict:
     return {"estimated_cells": est_cells, "estimated_samples": int(estimate_sample_count(surface, increment))}
 
 
+# Peak memory measured by benchmarks/fuse.py: about 0.4 MB a strut for the whole run
+# (4.0 GB at 9,739 struts), and a fifth of that for the mesh-engine STL alone.
+_MB_PER_STRUT = {"brep": 0.42, "stl": 0.2}
+
+
+def _available_mb() -> float:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("inf")
+
+
+def _guard_memory(struts: int, stl_only: bool, report: dict) -> None:
+    """Refuse a lattice whose estimated peak memory exceeds what the machine has free."""
+    need = 300 + struts * _MB_PER_STRUT["stl" if stl_only else "brep"]
+    have = _available_mb()
+    report.setdefault("estimates", {}).update(struts=struts, peak_memory_mb=round(need))
+    if need > 0.9 * have:
+        hint = "" if stl_only else " or --stl-only"
+        raise ResourceError(
+            f"{struts:,} struts need about {need / 1024:.1f} GB but {have / 1024:.1f} GB is free; use a larger --cell-size{hint}"
+        )
+
+
 def prepare(surface_input, cfg: Config) -> tuple[Surface, RepairReport]:
     """Read (a path) or wrap (an (f, 3, 3) array) the input surface."""
     if isinstance(surface_input, (str, os.PathLike)):
@@ -184,6 +211,7 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     with _timed(report, "graph"):
         template = get_template(cfg.cell, cfg.templates)
         g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
+    report.setdefault("estimates", {})["struts"] = int(len(g.struts))
     vol_cells = cell_volume(res.cells)
     spacing = clearance(g.nodes, g.struts)
     d = strut_diameter if strut_diameter is not None else cfg.diameter
@@ -233,6 +261,7 @@ def solid_stage(res: Result, progress=None) -> None:
     engine starts any threads.
     """
     cfg, g, report = res.config, res.graph, res.report
+    _guard_memory(len(g.struts), cfg.stl_only, report)
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
 

@@ -252,3 +252,12 @@ def test_absurd_cell_size_refused_in_under_a_second(tmp_path, capsys):
     msg = _error(capsys, 2, ["run", stl, "--cell-size", "1e-4", "--offset", "0.1", "--out", tmp_path / "o"])
     assert time.perf_counter() - t0 < 1.0
     assert "cells would be built" in msg and "--cell-size of at least" in msg
+
+
+def test_memory_guard_refuses_before_the_brep(tmp_path, capsys, monkeypatch, planes_stl):
+    import cqcell.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "_available_mb", lambda: 200.0)
+    msg = _error(capsys, 2, ["run", planes_stl, *SMALL, "--cell", "bcc", "--out", tmp_path / "o"])
+    assert "GB is free" in msg and "--stl-only" in msg
+    assert not (tmp_path / "o").exists()
