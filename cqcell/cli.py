@@ -29,10 +29,6 @@ class _UsageError(Exception):
     pass
 
 
-def _positive_int(text: str) -> int:
-    return int(text)
-
-
 def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     p.add_argument("surface", help="input surface as STL (binary or ASCII); normals give the offset side")
     g = p.add_argument_group("surface mesh")
@@ -65,9 +61,9 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     o = p.add_argument_group("offset and cells")
     o.add_argument("--offset", type=float, metavar="D", help="layer thickness D, model units (required)")
     o.add_argument("--offset-method", choices=[e.value for e in OffsetMethod], help="fast per-vertex (default) or the point-cloud method")
-    o.add_argument("--layers", type=_positive_int, metavar="N", help="number of cell layers, each D thick (default 1)")
+    o.add_argument("--layers", type=int, metavar="N", help="number of cell layers, each D thick (default 1)")
     o.add_argument("--flip", action="store_true", default=None, help="offset against the STL normals instead of along them")
-    o.add_argument("--max-cells", type=_positive_int, metavar="N", help="refuse jobs estimated above N cells (default 100000)")
+    o.add_argument("--max-cells", type=int, metavar="N", help="refuse jobs estimated above N cells (default 100000)")
     lt = p.add_argument_group("lattice")
     lt.add_argument("--cell", metavar="NAME", help="unit cell template (default thesis; 'cqcell cells' lists them)")
     lt.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
@@ -89,8 +85,8 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files appear only when the run succeeds)")
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
     out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
-    out.add_argument("--segments", type=_positive_int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
-    out.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes for the B-rep fuse (default 2)")
+    out.add_argument("--segments", type=int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
+    out.add_argument("--workers", type=int, metavar="N", help="worker processes for the B-rep fuse (default 2)")
     fe = p.add_argument_group("finite elements")
     fe.add_argument("--fem", action="store_true", default=None, help="write lattice_beams.inp (beams) and cells.inp (C3D8/C3D6)")
     fe.add_argument("--solve", action="store_true", default=None, help="with --fem: run CalculiX ccx and write fem.json")

@@ -111,14 +111,14 @@ def _guard_cells(surface: Surface, cfg: Config) -> int:
 def _guard_resources(surface: Surface, cfg: Config, increment: float) -> dict:
     """Estimate samples and their memory before sampling; refuse what cannot fit."""
     est_cells = _guard_cells(surface, cfg)
-    # Count samples cheaply from areas before building any (memory ~ 100 bytes a sample).
-    est_samples = int(len(surface.vertices) + surface.area * 2.0 / increment**2 + 2 * len(surface.edges))
+    # Count samples from edge lengths and areas before building any (about 100 bytes each).
+    est_samples = estimate_sample_count(surface, increment)
     if est_samples > 2e7:
         raise ResourceError(
             f"about {est_samples:,} samples would be needed at --sample-length {increment:.3g} "
             f"(~{est_samples * 100 / 2**30:.1f} GB); use a --sample-length of at least {increment * np.sqrt(est_samples / 2e7):.3g}"
         )
-    return {"estimated_cells": est_cells, "estimated_samples": int(estimate_sample_count(surface, increment))}
+    return {"estimated_cells": est_cells, "estimated_samples": int(est_samples)}
 
 
 # Peak memory measured by benchmarks/fuse.py: about 0.4 MB a strut for the whole run

@@ -11,7 +11,6 @@ from ..config import OffsetMethod
 from ..errors import OffsetError
 from ..surface.sampling import Samples
 from ..surface.topology import Surface
-from .distance import closest_points
 from .fast import fast_offset
 from .pointcloud import pointcloud_offset
 
@@ -124,15 +123,3 @@ def largest_safe_offset(surface, samples, points, kind, ref, elements, distance,
         else:
             lo = mid
     return lo
-
-
-def offset_statistics(surface: Surface, base: np.ndarray, off: np.ndarray) -> dict[str, np.ndarray]:
-    """Corner-to-corner distance D and true distance to the surface of each offset node.
-
-    Returns
-    -------
-    dict with ``corner_distance`` (n,) and ``surface_distance`` (n,)
-    """
-    corner = np.linalg.norm(off - base, axis=1)
-    true, _, _ = closest_points(surface, off)
-    return {"corner_distance": corner, "surface_distance": true}
