@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cqcell.config import OffsetMethod
+from cqcell.config import Flattening, OffsetMethod
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.quality import mesh_area, quad_skew_aspect, side_lengths
 from cqcell.offset.distance import closest_points
@@ -32,11 +32,11 @@ from cqcell.surface.sampling import sample
 TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "thesis_tables.json"
 
 
-def mesh_example(name, L, crit, ls):
+def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM):
     t0 = time.perf_counter()
     s, _ = surface_from_triangles(EXAMPLES[name]())
     smp = sample(s, ls)
-    m = build_surface_mesh(s, smp, L, crit)
+    m = build_surface_mesh(s, smp, L, crit, flattening)
     t_mesh = time.perf_counter() - t0
     skew, ar = quad_skew_aspect(m.points[m.quads])
     sides = side_lengths(m.points, m.quads).ravel()
@@ -163,12 +163,38 @@ def _gmsh_peer(vertices, faces, L, algorithm):
         gmsh.finalize()
 
 
+def compare_flattening(tables: dict) -> None:
+    """Mean skew, mean AR, % triangles and mean side per flattening method, at the thesis's inputs."""
+    methods = list(Flattening)
+    print("Flattening methods: mean skew / mean AR / % tris / mean side % L")
+    print(f"{'example':14s} " + " ".join(f"{m.value:>28s}" for m in methods))
+    totals = {m: [] for m in methods}
+    for ex in tables["examples"]:
+        inp = ex["inputs"]
+        cells = []
+        for m in methods:
+            st = mesh_example(ex["name"], inp["element_side"], inp["angle_criterion_rad"], inp["sample_length"], m)[-1]
+            totals[m].append(st)
+            cells.append(f"{st['skew_mean']:6.2f} {st['ar_mean']:6.3f} {st['pct_tris']:5.1f} {st['side_pct']:6.1f}")
+        print(f"{ex['name']:14s} " + " ".join(f"{c:>28s}" for c in cells))
+    means = [
+        f"{np.mean([t['skew_mean'] for t in totals[m]]):6.2f} {np.mean([t['ar_mean'] for t in totals[m]]):6.3f} "
+        f"{np.mean([t['pct_tris'] for t in totals[m]]):5.1f} {np.mean([abs(t['side_pct'] - 100) for t in totals[m]]):6.1f}"
+        for m in methods
+    ]
+    print(f"{'mean (|side-100|)':14s} " + " ".join(f"{c:>28s}" for c in means))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--peers", action="store_true", help="also run gmsh where installed")
     ap.add_argument("--json", metavar="FILE", help="write all figures to a JSON file")
+    ap.add_argument("--compare-flattening", action="store_true", help="only compare the three flattening methods")
     args = ap.parse_args()
     tables = json.loads(TABLES.read_text())
+    if args.compare_flattening:
+        compare_flattening(tables)
+        return
     results = []
     print("Surface mesh: cqcell / thesis (Table 5-1 quantities)")
     print(

@@ -47,7 +47,7 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         "--sampling-criterion", type=float, metavar="N", help="largest bounding-box extent divided by N gives the increment (default 50)"
     )
     g.add_argument(
-        "--flattening", choices=[e.value for e in Flattening], help="partition flattening: arap (default), lscm or the thesis's unfold"
+        "--flattening", choices=[e.value for e in Flattening], help="partition flattening: lscm (default), arap or the thesis's unfold"
     )
     g.add_argument(
         "--snap-to-samples",

@@ -23,7 +23,7 @@ class Flattening(enum.StrEnum):
     """How a partition is flattened (thesis §3.4 or a modern parameterisation)."""
 
     UNFOLD = "unfold"  # the thesis's circle-intersection unfolding
-    LSCM = "lscm"  # least-squares conformal map
+    LSCM = "lscm"  # least-squares conformal map (default, measured best)
     ARAP = "arap"  # as-rigid-as-possible, started from LSCM
 
 
@@ -77,7 +77,7 @@ class Config:
     strut_grading: str | None = None
     target_density: float | None = None
     offset_method: OffsetMethod = OffsetMethod.FAST
-    flattening: Flattening = Flattening.ARAP
+    flattening: Flattening = Flattening.LSCM
     snap_to_samples: bool = False
     weld_tolerance: float = 1e-7
     nodes: NodeMode = NodeMode.SPHERE

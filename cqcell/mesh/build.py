@@ -84,7 +84,7 @@ def build_surface_mesh(
     samples: Samples | None,
     cell_size: float,
     angle_criterion: float,
-    flattening: Flattening = Flattening.ARAP,
+    flattening: Flattening = Flattening.LSCM,
     snap_to_samples: bool = False,
     merge_pairs: bool = True,
 ) -> SurfaceMesh:

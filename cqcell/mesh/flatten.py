@@ -6,10 +6,11 @@ Three methods share one signature:
   further vertex is the intersection of two circles around the already-placed
   vertices of its face, a vertex reached from several faces is averaged, and
   the radii grow when the circles miss.
-* ``lscm``: least-squares conformal map (libigl).
-* ``arap``: as-rigid-as-possible (libigl), started from LSCM. It keeps
-  lengths best, which is what a grid of side L needs; it is the default,
-  chosen by ``benchmarks/thesis_tables.py``.
+* ``lscm``: least-squares conformal map (libigl), scaled to the partition's
+  area. The default: ``benchmarks/thesis_tables.py --compare-flattening``
+  measured it best on the eight examples (mean skew 1.92 degrees against
+  1.98 for ARAP and 2.47 for the thesis's unfolding; fewest triangles).
+* ``arap``: as-rigid-as-possible (libigl), started from LSCM.
 
 Every result is oriented so that triangles wound like the STL have positive
 signed area, and it is rotated (orientation control, thesis §5.3.2) so that the
@@ -164,7 +165,7 @@ def dominant_direction(uv: np.ndarray, segments: np.ndarray) -> float:
     return float(np.angle(z) / 4) if abs(z) > 0 else 0.0
 
 
-def flatten(vertices: np.ndarray, faces: np.ndarray, method: Flattening | str = Flattening.ARAP) -> np.ndarray:
+def flatten(vertices: np.ndarray, faces: np.ndarray, method: Flattening | str = Flattening.LSCM) -> np.ndarray:
     """Flatten a disk-like partition.
 
     Parameters

@@ -192,7 +192,7 @@ def mesh_partition(
     nodes: BoundaryNodes,
     cell_size: float,
     first_new_node: int,
-    method: Flattening = Flattening.ARAP,
+    method: Flattening = Flattening.LSCM,
     margin: float = 0.6,
 ) -> Patch:
     """Mesh one partition with grid squares and band triangles.
