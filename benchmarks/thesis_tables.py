@@ -77,7 +77,7 @@ def offset_example(s, smp, m, D, method):
     }
 
 
-def gmsh_peer(surface, L, algorithm, timeout: float = 300.0):
+def gmsh_peer(surface, L, algorithm, timeout: float = 120.0):
     """gmsh on the same triangles, in its own process: gmsh has crashed or hung the interpreter on some surfaces."""
     import multiprocessing as mp
 
