@@ -90,13 +90,13 @@ def gmsh_peer(surface, L, algorithm, timeout: float = 120.0):
         try:
             result = parent.recv()
         except EOFError:
-            result = {"error": "gmsh crashed"}
+            result = {"error": f"gmsh crashed (status {proc.exitcode})"}
+        proc.join(30)
     else:
         result = {"error": f"gmsh took over {timeout:.0f} s"}
-    proc.terminate()
-    proc.join(5)
-    if proc.exitcode not in (0, None) and "error" not in result:
-        result = {"error": f"gmsh exited with status {proc.exitcode}"}
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(5)
     return result
 
 
