@@ -146,8 +146,10 @@ def _gmsh_peer(vertices, faces, L, algorithm):
                 quads = c.astype(int).reshape(-1, 4)
             elif t == 2:
                 tris = c.astype(int).reshape(-1, 3)
-        skew, ar = quad_skew_aspect(pts[quads]) if len(quads) else (np.zeros(1), np.ones(1))
-        sides = side_lengths(pts, quads).ravel() if len(quads) else np.zeros(1)
+        if len(quads) == 0:
+            return {"error": f"no quads ({len(tris)} triangles)"}
+        skew, ar = quad_skew_aspect(pts[quads])
+        sides = side_lengths(pts, quads).ravel()
         return {
             "quads": len(quads),
             "tris": len(tris),
