@@ -15,7 +15,7 @@ from ..surface.topology import Surface
 from .boundary import BoundaryNodes, boundary_nodes
 from .grid import Patch, mesh_partition
 from .partition import Partitions, merge_small, partition
-from .quality import conformity
+from .quality import conformity, newell_normals
 from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
 
 log = logging.getLogger(__name__)
@@ -63,20 +63,6 @@ class SurfaceMesh:
 
     def conformity(self) -> dict[str, int]:
         return conformity(self.quads, self.tris, self.on_surface_edge)
-
-
-def _newell(points: np.ndarray, el: np.ndarray) -> np.ndarray:
-    p = points[el]
-    q = np.roll(p, -1, axis=1)
-    n = np.stack(
-        [
-            np.sum((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2]), axis=1),
-            np.sum((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0]), axis=1),
-            np.sum((p[..., 0] - q[..., 0]) * (p[..., 1] + q[..., 1]), axis=1),
-        ],
-        1,
-    )
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def build_surface_mesh(
@@ -187,7 +173,7 @@ def _chain_membership(nodes: BoundaryNodes, n: int) -> list[frozenset[int]]:
 
 def _quality_checks(points, Q, T, QP, TP, rank, chains_of, L, merge_pairs):
     """Short edges, flat corners and triangle pairs, in the thesis's order plus §5.3.1."""
-    qn, tn = _newell(points, Q), _newell(points, T)
+    qn, tn = newell_normals(points, Q, unit=True), newell_normals(points, T, unit=True)
     # Carry the partition along as a fourth normal component so that it survives the edits.
     qn4 = np.hstack([qn, QP[:, None]])
     tn4 = np.hstack([tn, TP[:, None]])

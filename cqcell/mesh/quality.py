@@ -44,6 +44,26 @@ def quad_skew_aspect(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return skew, np.maximum(ar1, ar2)
 
 
+def newell_normals(points: np.ndarray, elements: np.ndarray, unit: bool = False) -> np.ndarray:
+    """(k, 3) float: Newell normal of each polygon (k, m), robust for non-planar quads.
+
+    Unnormalised (twice the projected area) unless ``unit``.
+    """
+    p = points[elements]
+    q = np.roll(p, -1, axis=1)
+    n = np.stack(
+        [
+            np.sum((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2]), axis=1),
+            np.sum((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0]), axis=1),
+            np.sum((p[..., 0] - q[..., 0]) * (p[..., 1] + q[..., 1]), axis=1),
+        ],
+        1,
+    )
+    if unit:
+        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return n
+
+
 def corner_angles(corners: np.ndarray) -> np.ndarray:
     """(k, n) float: interior angle in degrees at each corner of polygons (k, n, 3)."""
     c = np.asarray(corners, dtype=np.float64)

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..config import OffsetMethod
 from ..errors import OffsetError
+from ..mesh.quality import newell_normals
 from ..surface.sampling import Samples
 from ..surface.topology import Surface
 from .fast import fast_offset
@@ -30,20 +31,6 @@ class OffsetLayers:
     layers: list[np.ndarray]
     method: OffsetMethod
     seconds: float
-
-
-def newell_normals(points: np.ndarray, elements: np.ndarray) -> np.ndarray:
-    """(k, 3) float: unnormalised Newell normal of each polygon (k, m)."""
-    p = points[elements]
-    q = np.roll(p, -1, axis=1)
-    return np.stack(
-        [
-            np.sum((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2]), axis=1),
-            np.sum((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0]), axis=1),
-            np.sum((p[..., 0] - q[..., 0]) * (p[..., 1] + q[..., 1]), axis=1),
-        ],
-        1,
-    )
 
 
 def flipped(base: np.ndarray, off: np.ndarray, elements: np.ndarray) -> np.ndarray:

@@ -43,6 +43,11 @@ def _view(ax, normal_hint: np.ndarray | None) -> None:
     ax.view_init(elev=float(np.degrees(np.arcsin(np.clip(n[2], -1, 1)))) * 0.6 + 20, azim=float(np.degrees(np.arctan2(n[1], n[0]))) - 40)
 
 
+def _polygons(points: np.ndarray, mesh) -> list[np.ndarray]:
+    """Corner coordinates of every quad, then every triangle, of a surface mesh's connectivity."""
+    return [points[q] for q in mesh.quads] + [points[t] for t in mesh.tris]
+
+
 def partitions_png(surface, labels: np.ndarray, path) -> None:
     fig = plt.figure(figsize=(7, 6), dpi=130)
     ax = _axes3d(fig, title=f"Partitions ({labels.max() + 1})")
@@ -60,7 +65,7 @@ def partitions_png(surface, labels: np.ndarray, path) -> None:
 def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
     fig = plt.figure(figsize=(7, 6), dpi=130)
     ax = _axes3d(fig, title=f"{title}: {len(mesh.quads)} quads, {len(mesh.tris)} triangles")
-    polys = [mesh.points[q] for q in mesh.quads] + [mesh.points[t] for t in mesh.tris]
+    polys = _polygons(mesh.points, mesh)
     colors = ["#d9d9d9"] * len(mesh.quads) + ["#e6550d"] * len(mesh.tris)
     ax.add_collection3d(Poly3DCollection(polys, facecolors=colors, edgecolors="#252525", linewidths=0.3))
     _equal(ax, mesh.points)
@@ -73,8 +78,8 @@ def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
 def offset_png(mesh, offset_points: np.ndarray, path) -> None:
     fig = plt.figure(figsize=(7, 6), dpi=130)
     ax = _axes3d(fig, title="Surface mesh (grey) and offset mesh (blue)")
-    polys = [mesh.points[q] for q in mesh.quads] + [mesh.points[t] for t in mesh.tris]
-    opolys = [offset_points[q] for q in mesh.quads] + [offset_points[t] for t in mesh.tris]
+    polys = _polygons(mesh.points, mesh)
+    opolys = _polygons(offset_points, mesh)
     ax.add_collection3d(Poly3DCollection(polys, facecolors="#bdbdbd", edgecolors="#525252", linewidths=0.2, alpha=0.9))
     ax.add_collection3d(Poly3DCollection(opolys, facecolors=(0.2, 0.4, 0.8, 0.25), edgecolors=(0.1, 0.2, 0.6, 0.6), linewidths=0.2))
     _equal(ax, np.vstack([mesh.points, offset_points]))
