@@ -1,6 +1,13 @@
 """B-rep and STL at lattice sizes of about 100, 1,000, 5,000 and 10,000 struts, beside a plain one-shot fuse.
 
 Run: python benchmarks/fuse.py [--sizes 100,1000,5000,10000] [--peer-timeout 300]
+                               [--peer-memory-mb 18000]
+
+The issue's table stops the one-shot fuse at 5 minutes. A longer
+``--peer-timeout`` lets it run on until it finishes, or until its resident
+memory passes ``--peer-memory-mb`` (it is then stopped before the machine
+swaps): either way the printed ratio is measured, a lower bound when the peer
+did not finish.
 
 Lattices are the thesis cell on the thesis's half cylinder (strut diameter 12 %
 of the cell side), with the cell side chosen to give each strut count. Every
@@ -113,6 +120,7 @@ def case_peer(target: int) -> dict:
     R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3, max_node_scale=1.3)
     shapes = [strut_solid(g.nodes[a], g.nodes[b], r0, r1) for (a, b), (r0, r1) in zip(g.struts, g.radii_ends)]
     shapes += [node_solid(g.nodes[v], R[v]) for v in np.unique(g.struts)]
+    print("START", flush=True)  # the watcher times a stopped fuse from here
     t0 = time.perf_counter()
     shape = fuse_shapes(shapes)  # the kernel call our hubs use, here on everything at once
     wall = time.perf_counter() - t0
@@ -140,7 +148,18 @@ def case_manifold(target: int) -> dict:
 CASES = {"ours": case_ours, "stlonly": case_stlonly, "peer": case_peer, "manifold": case_manifold}
 
 
-def _run_case(kind: str, target: int, timeout: float) -> dict:
+def _tree_rss_mb(pid: int) -> float:
+    """Resident memory of a process and its children, from /proc."""
+    total = 0.0
+    try:
+        out = subprocess.run(["ps", "-o", "rss=", "--ppid", str(pid), "-p", str(pid)], capture_output=True, text=True).stdout
+        total = sum(float(x) for x in out.split()) / 1024
+    except (OSError, ValueError):
+        pass
+    return total
+
+
+def _run_case(kind: str, target: int, timeout: float, memory_mb: float = float("inf")) -> dict:
     code = (
         "import json, resource, sys; sys.path.insert(0, 'benchmarks'); import fuse; "
         f"r = fuse.CASES[{kind!r}]({target}); "
@@ -148,32 +167,50 @@ def _run_case(kind: str, target: int, timeout: float) -> dict:
         "print('RESULT ' + json.dumps(r))"
     )
     t0 = time.perf_counter()
-    try:
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return {"timeout": True, "seconds": time.perf_counter() - t0}
-    for line in p.stdout.splitlines():
+    peak = 0.0
+    with tempfile.NamedTemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        p = subprocess.Popen([sys.executable, "-c", code], stdout=out, stderr=err, text=True)
+        started = None  # when the case printed START, if it does
+        while p.poll() is None:
+            time.sleep(1.0)
+            if started is None and "START" in open(out.name).read():
+                started = time.perf_counter()
+            rss = _tree_rss_mb(p.pid)
+            peak = max(peak, rss)
+            wall = time.perf_counter() - (started or t0)
+            if wall > timeout or rss > memory_mb:
+                p.kill()
+                p.wait()
+                why = {"timeout": True} if wall > timeout else {"out_of_memory": True}
+                return {**why, "seconds": wall, "peak_mb": peak}
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read(), err.read()
+    for line in stdout.splitlines():
         if line.startswith("RESULT "):
             return json.loads(line[7:])
-    return {"error": (p.stderr.strip().splitlines() or ["no output"])[-1][:100]}
+    return {"error": (stderr.strip().splitlines() or ["no output"])[-1][:100]}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="100,1000,5000,10000")
     ap.add_argument("--peer-timeout", type=float, default=300.0)
+    ap.add_argument("--peer-memory-mb", type=float, default=18000.0)
+    ap.add_argument("--only", default="ours,peer,manifold,stlonly", help="comma-separated cases to run")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     rows = []
     peer_done = True
+    only = set(args.only.split(","))
     for n in sizes:
-        ours = _run_case("ours", n, 3600)
-        peer = _run_case("peer", n, args.peer_timeout) if peer_done else {"skipped": True}
-        if peer.get("timeout"):
+        ours = _run_case("ours", n, 3600) if "ours" in only else {}
+        peer = _run_case("peer", n, args.peer_timeout, args.peer_memory_mb) if peer_done and "peer" in only else {"skipped": True}
+        if peer.get("timeout") or peer.get("out_of_memory"):
             peer_done = False
-        man = _run_case("manifold", n, 3600)
-        stl_only = _run_case("stlonly", n, 3600)
+        man = _run_case("manifold", n, 3600) if "manifold" in only else {}
+        stl_only = _run_case("stlonly", n, 3600) if "stlonly" in only else {}
         rows.append({"target": n, "ours": ours, "peer": peer, "manifold": man, "stlonly": stl_only})
         print(json.dumps(rows[-1]), flush=True)
     print()
@@ -189,8 +226,10 @@ def main() -> None:
             ps, pm = f"{p['seconds']:.1f}", f"{p['peak_mb']:.0f}"
             res = f"{p['solids']} solid{'s' if p['solids'] != 1 else ''}{'' if p['valid'] else ', invalid'}"
             speed = f"{p['seconds'] / o['seconds']:.1f}x"
-        elif p.get("timeout"):
-            ps, pm, res, speed = f">{args.peer_timeout:.0f}", "-", "timed out", f">{args.peer_timeout / o['seconds']:.1f}x"
+        elif p.get("timeout") or p.get("out_of_memory"):
+            ps, pm = f">{p['seconds']:.0f}", f">{p['peak_mb']:.0f}" if p.get("out_of_memory") else f"{p['peak_mb']:.0f}"
+            res = "out of memory" if p.get("out_of_memory") else "timed out"
+            speed = f">{p['seconds'] / o['seconds']:.1f}x"
         else:
             ps, pm, res, speed = "-", "-", "not run", "-"
         ok = "" if o["step_ok"] and o["stl_ok"] else " (CHECK FAILED)"

@@ -1,6 +1,8 @@
 """The eight thesis examples and the two sensitivity studies: our statistics beside the thesis's and a peer's.
 
-Run: python benchmarks/thesis_tables.py [--peers] [--markdown]
+Run: python benchmarks/thesis_tables.py [--peers] [--json FILE]
+         python benchmarks/thesis_tables.py --compare-flattening
+         python benchmarks/thesis_tables.py --compare-matching
 
 For every example at the thesis's inputs (element side, angle criterion,
 sample length from shared/reference/thesis_tables.json) it prints the surface
@@ -20,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cqcell.config import Flattening, OffsetMethod
+from cqcell.config import BoundaryMatching, Flattening, OffsetMethod
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.quality import mesh_area, quad_skew_aspect, side_lengths
 from cqcell.offset.distance import closest_points
@@ -32,11 +34,11 @@ from cqcell.surface.sampling import sample
 TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "thesis_tables.json"
 
 
-def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM):
+def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM, matching=BoundaryMatching.SHARED):
     t0 = time.perf_counter()
     s, _ = surface_from_triangles(EXAMPLES[name]())
     smp = sample(s, ls)
-    m = build_surface_mesh(s, smp, L, crit, flattening)
+    m = build_surface_mesh(s, smp, L, crit, flattening, boundary_matching=matching)
     t_mesh = time.perf_counter() - t0
     skew, ar = quad_skew_aspect(m.points[m.quads])
     sides = side_lengths(m.points, m.quads).ravel()
@@ -187,15 +189,37 @@ def compare_flattening(tables: dict) -> None:
     print(f"{'mean (|side-100|)':14s} " + " ".join(f"{c:>28s}" for c in means))
 
 
+def compare_matching(tables: dict) -> None:
+    """Shared boundary nodes against the thesis's own boundary points and matching (§3.5-3.6)."""
+    print("Boundary matching: % tris / mean skew / mean AR / coverage / conforming (thesis Table 5-1 in the last column)")
+    print(f"{'example':14s} {'shared (default)':>32s} {'thesis method':>32s} {'thesis':>20s}")
+    for ex in tables["examples"]:
+        inp, th = ex["inputs"], ex["mesh"]
+        cells = []
+        for m in BoundaryMatching:
+            _, _, mesh, _, st = mesh_example(ex["name"], inp["element_side"], inp["angle_criterion_rad"], inp["sample_length"], matching=m)
+            bad = sum(mesh.conformity().values())
+            cells.append(
+                f"{st['pct_tris']:5.1f} {st['skew_mean']:5.2f} {st['ar_mean']:5.3f} {100 * st['coverage']:5.1f} {'yes' if not bad else f'{bad} bad':>6s}"
+            )
+        pct = 100 * th["tris"] / (th["tris"] + th["quads"])
+        ref = f"{pct:5.1f} {th['skew']['mean']:5.2f} {th['aspect_ratio']['mean']:5.3f}"
+        print(f"{ex['name']:14s} {cells[0]:>32s} {cells[1]:>32s} {ref:>20s}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--peers", action="store_true", help="also run gmsh where installed")
     ap.add_argument("--json", metavar="FILE", help="write all figures to a JSON file")
     ap.add_argument("--compare-flattening", action="store_true", help="only compare the three flattening methods")
+    ap.add_argument("--compare-matching", action="store_true", help="only compare shared boundary nodes with the thesis's matching")
     args = ap.parse_args()
     tables = json.loads(TABLES.read_text())
     if args.compare_flattening:
         compare_flattening(tables)
+        return
+    if args.compare_matching:
+        compare_matching(tables)
         return
     results = []
     print("Surface mesh: cqcell / thesis (Table 5-1 quantities)")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import Config, Flattening, NodeMode, OffsetMethod, Units, load_toml
+from .config import BoundaryMatching, Config, Flattening, NodeMode, OffsetMethod, Units, load_toml
 from .errors import CqcellError, InputError
 
 log = logging.getLogger("cqcell")
@@ -48,6 +48,11 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     )
     g.add_argument(
         "--flattening", choices=[e.value for e in Flattening], help="partition flattening: lscm (default), arap or the thesis's unfold"
+    )
+    g.add_argument(
+        "--boundary-matching",
+        choices=[e.value for e in BoundaryMatching],
+        help="join partitions by boundary nodes shared by both sides (shared, default) or by the thesis's matching of each side's points (thesis)",
     )
     g.add_argument(
         "--snap-to-samples",
@@ -146,6 +151,7 @@ _FLAG_TO_FIELD = {
     "offset_method": "offset_method",
     "flattening": "flattening",
     "snap_to_samples": "snap_to_samples",
+    "boundary_matching": "boundary_matching",
     "weld_tolerance": "weld_tolerance",
     "nodes": "nodes",
     "node_scale": "node_scale",

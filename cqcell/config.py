@@ -27,6 +27,13 @@ class Flattening(enum.StrEnum):
     ARAP = "arap"  # as-rigid-as-possible, started from LSCM
 
 
+class BoundaryMatching(enum.StrEnum):
+    """How partitions' meshes are joined (thesis §3.5-3.6 or shared boundary nodes)."""
+
+    SHARED = "shared"  # nodes placed once per boundary line, used by both sides (default, measured best)
+    THESIS = "thesis"  # row/column boundary points per partition, matched afterwards
+
+
 class NodeMode(enum.StrEnum):
     """Spheres at lattice nodes."""
 
@@ -86,6 +93,7 @@ class Config:
     offset_method: OffsetMethod = OffsetMethod.FAST
     flattening: Flattening = Flattening.LSCM
     snap_to_samples: bool = False
+    boundary_matching: BoundaryMatching = BoundaryMatching.SHARED
     weld_tolerance: float = 1e-7
     nodes: NodeMode = NodeMode.SPHERE
     node_scale: float = 1.0
@@ -163,6 +171,7 @@ class Config:
 _ENUM_FIELDS: dict[str, type[enum.Enum]] = {
     "offset_method": OffsetMethod,
     "flattening": Flattening,
+    "boundary_matching": BoundaryMatching,
     "nodes": NodeMode,
     "fem_support": FemSupport,
     "units": Units,

@@ -184,7 +184,15 @@ def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dic
         samples = sample(surface, increment)
     report["samples"] = {"increment": increment, "count": len(samples)}
     with _timed(report, "mesh"):
-        mesh = build_surface_mesh(surface, samples, cfg.cell_size, cfg.angle_criterion, cfg.flattening, cfg.snap_to_samples)
+        mesh = build_surface_mesh(
+            surface,
+            samples,
+            cfg.cell_size,
+            cfg.angle_criterion,
+            cfg.flattening,
+            cfg.snap_to_samples,
+            boundary_matching=cfg.boundary_matching,
+        )
     with _timed(report, "offset"):
         offsets = offset_layers(
             surface, samples, mesh.points, mesh.kind, mesh.ref, [mesh.quads, mesh.tris], cfg.offset, cfg.layers, cfg.offset_method

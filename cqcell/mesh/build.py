@@ -8,12 +8,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..config import Flattening
+from ..config import BoundaryMatching, Flattening
 from ..errors import MeshError
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
-from .boundary import BoundaryNodes, boundary_nodes
+from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, partition_edges
 from .grid import Patch, mesh_partition
+from .matching import BoundaryLines, match_boundaries, on_surface_edge, zip_cracks
+from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
 from .quality import conformity, newell_normals
 from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
@@ -73,6 +75,7 @@ def build_surface_mesh(
     flattening: Flattening = Flattening.LSCM,
     snap_to_samples: bool = False,
     merge_pairs: bool = True,
+    boundary_matching: BoundaryMatching = BoundaryMatching.SHARED,
 ) -> SurfaceMesh:
     """Mesh a surface with mostly square quads of side ``cell_size``.
 
@@ -90,6 +93,10 @@ def build_surface_mesh(
         Move inner grid nodes to their nearest sample, as thesis §3.5.1 does.
     merge_pairs : bool
         Merge good triangle pairs into quads (thesis §5.3.1).
+    boundary_matching : BoundaryMatching
+        ``shared``: boundary nodes placed once per line and used by both
+        partitions. ``thesis``: each partition's own row/column boundary points,
+        matched afterwards (§3.5-3.6); needs ``samples``.
 
     Returns
     -------
@@ -98,6 +105,17 @@ def build_surface_mesh(
     L = float(cell_size)
     parts = partition(surface, angle_criterion)
     parts = merge_small(surface, parts, min_area=L * L)
+    if BoundaryMatching(boundary_matching) is BoundaryMatching.THESIS:
+        if samples is None:
+            raise MeshError("thesis boundary matching needs the surface samples")
+        mesh = _finish(surface, parts, L, merge_pairs, *_thesis_elements(surface, samples, parts, L, flattening))
+        bad = {k: v for k, v in mesh.conformity().items() if v}
+        if bad:
+            log.warning(
+                "thesis boundary matching left a non-conforming mesh (%s); --boundary-matching shared conforms by construction",
+                ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in bad.items()),
+            )
+        return mesh
     nodes = boundary_nodes(surface, parts.labels, L)
 
     pts = [nodes.points]
@@ -124,8 +142,6 @@ def build_surface_mesh(
     T = np.vstack(tris).astype(np.int64).reshape(-1, 3)
     QP = np.concatenate(qpart).astype(np.int64)
     TP = np.concatenate(tpart).astype(np.int64)
-    if len(Q) + len(T) == 0:
-        raise MeshError("the surface mesh is empty; choose a --cell-size smaller than the surface")
 
     if snap_to_samples and samples is not None:
         inner = np.flatnonzero(kind_a == SampleKind.FACE)
@@ -140,7 +156,15 @@ def build_surface_mesh(
     rank[: len(nodes.points)] = np.where(nodes.is_corner, 2, 1)
     chains_of = _chain_membership(nodes, len(points))
 
+    return _finish(surface, parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP, rank, chains_of, on_edge, patches, {})
+
+
+def _finish(surface, parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP, rank, chains_of, on_edge, patches, extra):
+    """Quality checks, then drop unused nodes (keeping their order) into a SurfaceMesh."""
+    if len(Q) + len(T) == 0:
+        raise MeshError("the surface mesh is empty; choose a --cell-size smaller than the surface")
     Q, T, QP, TP, repairs = _quality_checks(points, Q, T, QP, TP, rank, chains_of, L, merge_pairs)
+    repairs.update(extra)
 
     # Drop unused nodes, keeping the order of first use by the boundary then partitions.
     used = np.zeros(len(points), dtype=bool)
@@ -161,6 +185,79 @@ def build_surface_mesh(
         repairs=repairs,
     )
     return mesh
+
+
+def _thesis_elements(surface: Surface, samples: Samples, parts: Partitions, L: float, flattening: Flattening):
+    """Per-partition grid matching (§3.5) joined by boundary matching (§3.6), as mesh arrays."""
+    on_pb = partition_edges(surface, parts.labels)
+    corner = find_corners(surface, parts.labels, on_pb, np.radians(35.0))
+    chains = _walk_chains(surface, on_pb, corner)  # marks a corner on every corner-less loop
+    index = SampleIndex.of(samples, len(surface.vertices), len(surface.edges))
+    lines = BoundaryLines.of(surface, parts.labels, chains, samples, index)
+    grids = [overlay_partition(surface, parts.faces_of(p), samples, index, corner, L, flattening) for p in range(parts.count)]
+    mapping, counts = match_boundaries(lines, samples, [(p, g.quads, g.tris) for p, g in enumerate(grids)])
+    elements = [(p, [mapping.get((p, x), x) for x in r]) for p, g in enumerate(grids) for el in (g.quads, g.tris) for r in el.tolist()]
+    quads, tris, qpart, tpart = _split_elements(elements)
+    # Points snapped onto one boundary line can leave a flat element; it goes, and the crack it leaves is zipped.
+    flat = 1e-3 * L * L
+    keep = [
+        (p, el)
+        for el, p in list(zip(quads, qpart)) + list(zip(tris, tpart))
+        if np.linalg.norm(newell_normals(samples.points, np.array([el]))) > flat
+    ]
+    quads, tris, qpart, tpart = _split_elements(keep)
+    cracks = 0
+    for _ in range(3):
+        zipped, n = zip_cracks(quads, tris, qpart, tpart, lines.on_surface_boundary)
+        if not n:
+            break
+        cracks += n
+        elements = [(p, [zipped.get(x, x) for x in el]) for el, p in list(zip(quads, qpart)) + list(zip(tris, tpart))]
+        quads, tris, qpart, tpart = _split_elements(elements)
+    counts["cracks_zipped"] = cracks
+    ids = np.unique(np.concatenate([np.ravel(quads), np.ravel(tris)]).astype(np.int64))
+    local = {int(x): k for k, x in enumerate(ids.tolist())}
+    Q = np.array([[local[x] for x in q] for q in quads], dtype=np.int64).reshape(-1, 4)
+    T = np.array([[local[x] for x in t] for t in tris], dtype=np.int64).reshape(-1, 3)
+    rank = np.zeros(len(ids), dtype=np.int64)
+    chains_of: list[frozenset[int]] = []
+    for k, x in enumerate(ids.tolist()):
+        if x in lines.lines_of:
+            rank[k] = CORNER
+            chains_of.append(frozenset(lines.lines_of[x]))
+        elif x in lines.param:
+            rank[k] = 1
+            chains_of.append(frozenset([lines.param[x][0]]))
+        else:
+            chains_of.append(frozenset())
+    patches = [
+        Patch(np.zeros((0, 3)), np.zeros(0, np.int64), g.quads, g.tris, g.uv_vertices, g.uv_faces, g.grid_uv, g.boundary_uv) for g in grids
+    ]
+    return (
+        samples.points[ids].copy(),
+        samples.kind[ids].copy(),
+        samples.ref[ids].copy(),
+        Q,
+        T,
+        np.array(qpart, dtype=np.int64),
+        np.array(tpart, dtype=np.int64),
+        rank,
+        chains_of,
+        on_surface_edge(surface, samples, ids),
+        patches,
+        counts,
+    )
+
+
+def _split_elements(elements: list[tuple[int, list[int]]]):
+    """Quads and triangles from node cycles: repeats next to each other collapse, others drop the element."""
+    quads, tris, qpart, tpart = [], [], [], []
+    for p, row in elements:
+        cyc = [x for k, x in enumerate(row) if x != row[k - 1]]
+        if len(cyc) >= 3 and len(set(cyc)) == len(cyc):
+            (quads if len(cyc) == 4 else tris).append(cyc)
+            (qpart if len(cyc) == 4 else tpart).append(p)
+    return quads, tris, qpart, tpart
 
 
 def _chain_membership(nodes: BoundaryNodes, n: int) -> list[frozenset[int]]:
