@@ -52,6 +52,16 @@ def test_mesh_writes_the_contract_files(planes_stl, tmp_path, capsys):
     assert rep["mesh"]["conformity"]["open_interior_edges"] == 0
 
 
+def test_thesis_boundary_matching_from_the_command_line(planes_stl, tmp_path):
+    out = tmp_path / "o"
+    argv = ["mesh", str(planes_stl), *SMALL, "--boundary-matching", "thesis", "--out", str(out), "-q"]
+    assert main(argv) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["config"]["boundary_matching"] == "thesis"
+    assert rep["mesh"]["repairs"]["lines_equal"] + rep["mesh"]["repairs"]["lines_unequal"] == 1  # the one crease
+    assert rep["mesh"]["conformity"]["open_interior_edges"] == 0
+
+
 def test_flip_sends_the_offset_to_the_other_side(tmp_path):
     stl = write_binary_stl(tmp_path / "g.stl", grid_tris(4, 4))
     for flag, sign in (([], 1), (["--flip"], -1)):

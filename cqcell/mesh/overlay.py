@@ -86,7 +86,7 @@ class PartitionGrid:
     uv_vertices, uv_faces : arrays
         The flattened, rotated partition (for figures).
     grid_uv : (g, 2) float
-        Grid locations that hold a point.
+        Grid locations that hold an inside point.
     boundary_uv : (b, 2) float
         Flat positions of the boundary and corner points.
     """
@@ -273,7 +273,7 @@ def overlay_partition(
         rank=rank_of,
         uv_vertices=uv,
         uv_faces=faces_l,
-        grid_uv=guv[used],
+        grid_uv=guv[used & (rank == INSIDE)],
         boundary_uv=puv[bmask],
     )
 

@@ -96,7 +96,7 @@ def flattened_png(patch, path, title="Flattened partition with the grid") -> Non
     if len(patch.grid_uv):
         ax.plot(patch.grid_uv[:, 0], patch.grid_uv[:, 1], "o", ms=2.2, color="#d62728", label="grid vertices kept")
     if len(patch.node_uv):
-        ax.plot(patch.node_uv[:, 0], patch.node_uv[:, 1], "s", ms=3, color="#1f77b4", label="shared boundary nodes")
+        ax.plot(patch.node_uv[:, 0], patch.node_uv[:, 1], "s", ms=3, color="#1f77b4", label="boundary nodes")
     ax.set_aspect("equal")
     ax.set_xlabel("u")
     ax.set_ylabel("v")
