@@ -8,6 +8,29 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 
+def gather(points: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``points[index]`` for (n, d) points and (k,) indices, several times faster on large arrays.
+
+    Plain fancy indexing of rows with a strided column of an index table is
+    the slow path in numpy; ``take`` on a contiguous index is the fast one.
+    """
+    return np.take(points, np.ascontiguousarray(index), axis=0)
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k, 3) float: row-wise cross product of (k, 3) arrays; about twice as fast as ``np.cross`` at this shape."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def row_norms(a: np.ndarray) -> np.ndarray:
+    """(k,) float: Euclidean length of each row of (k, d)."""
+    return np.sqrt(np.einsum("ij,ij->i", a, a))
+
+
 def cluster_points(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
     """Merge points closer than an absolute tolerance (transitively).
 
@@ -60,11 +83,16 @@ def segment_segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1:
 
 def corner_cosines(points: np.ndarray, tris: np.ndarray) -> np.ndarray:
     """(t, 3) float: cosine of each triangle's corner angle, corner k at vertex ``tris[:, k]``."""
-    t = points[tris]
-    e1 = np.roll(t, -1, axis=1) - t  # corner k -> k+1; corner k -> k-1 is -e1[k-1]
-    e0 = np.roll(e1, 1, axis=1)
-    sq = (e1 * e1).sum(axis=2)
-    return -(e1 * e0).sum(axis=2) / np.sqrt(np.maximum(sq * np.roll(sq, 1, axis=1), 1e-300))
+    p0, p1, p2 = (gather(points, tris[:, k]) for k in range(3))
+    e01, e12, e20 = p1 - p0, p2 - p1, p0 - p2
+    l01 = np.einsum("ij,ij->i", e01, e01)
+    l12 = np.einsum("ij,ij->i", e12, e12)
+    l20 = np.einsum("ij,ij->i", e20, e20)
+    out = np.empty((len(tris), 3))
+    out[:, 0] = -np.einsum("ij,ij->i", e20, e01) / np.sqrt(np.maximum(l20 * l01, 1e-300))
+    out[:, 1] = -np.einsum("ij,ij->i", e01, e12) / np.sqrt(np.maximum(l01 * l12, 1e-300))
+    out[:, 2] = -np.einsum("ij,ij->i", e12, e20) / np.sqrt(np.maximum(l12 * l20, 1e-300))
+    return out
 
 
 def flip_flat_corners(
@@ -108,7 +136,9 @@ def flip_flat_corners(
         if len(bad) == 0:
             break
         # Every triangle a flip could meet touches a flat triangle's corner: index just those.
-        near = np.flatnonzero(np.isin(tris, np.unique(tris[bad])).any(axis=1))
+        mask = np.zeros(len(points), dtype=bool)
+        mask[tris[bad]] = True
+        near = np.flatnonzero(np.take(mask, tris).any(axis=1))
         owner: dict[tuple[int, int], int] = {}
         edges: set[tuple[int, int]] = set()
         for i, t in zip(near.tolist(), tris[near].tolist()):

@@ -26,6 +26,7 @@ import manifold3d as m3
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ..geometry import cross_rows, row_norms
 from ..truss.hubs import HubLayout
 
 log = logging.getLogger(__name__)
@@ -226,12 +227,12 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
         tri = hull.simplices
         lab = label[tri]
         cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
-        if len(hull.vertices) != len(local) or np.count_nonzero(cap) != len(s_idx) * (n - 2):
+        if not np.bincount(tri.ravel(), minlength=len(local)).all() or np.count_nonzero(cap) != len(s_idx) * (n - 2):
             failed.append(v)  # a point fell inside the hull or a ring cap was not one facet
             continue
         tri = tri[~cap]
         a, b, c = local[tri[:, 0]], local[tri[:, 1]], local[tri[:, 2]]
-        flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), (a + b + c) / 3 - nodes[v]) < 0
+        flip = np.einsum("ij,ij->i", cross_rows(b - a, c - a), (a + b + c) / 3 - nodes[v]) < 0
         tri[flip] = tri[flip][:, ::-1]
         sample_idx = mesh.add_vertices(samples)
         glob = np.r_[ring_idx.ravel(), sample_idx]
@@ -300,14 +301,15 @@ def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, c
         T = np.asarray(out.tri_verts, dtype=np.int64)
         glob = np.full(len(V), -1, dtype=np.int64)
         ring_label = np.full(len(V), -1, dtype=np.int64)
-        lookup = {V[i].tobytes(): i for i in range(len(V))}
         for s in rings:
-            for j in range(n):
-                i = lookup.get(cut_pts[s, j].tobytes())
-                if i is None:
-                    raise StitchError("a cut ring vertex moved in the union")
-                glob[i] = cut_ring[s, j]
-                ring_label[i] = s
+            # The union keeps the cut ring's vertices bit for bit: find them among those on its circle.
+            near = np.flatnonzero(row_norms(V - layout.M[s]) <= rho_m[s] * (1 + 1e-9))
+            hit = np.all(V[near, None, :] == cut_pts[s][None], axis=2)  # (c, n)
+            if not (hit.sum(axis=0) == 1).all():
+                raise StitchError("a cut ring vertex moved in the union")
+            i = near[np.argmax(hit, axis=0)]
+            glob[i] = cut_ring[s]
+            ring_label[i] = s
         lab = ring_label[T]
         cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
         if np.count_nonzero(cap) != len(rings) * (n - 2):

@@ -23,7 +23,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import ExportError
-from ..geometry import flip_flat_corners
+from ..geometry import cross_rows, flip_flat_corners, gather, row_norms
 from ..truss.hubs import HubLayout
 from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames
 from .three_mf import write_3mf
@@ -157,7 +157,8 @@ def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) ->
     cand = np.arange(len(f))  # faces that may hold a short edge: all, then those around moved vertices
     for _ in range(10):
         fc = f[cand]
-        side = np.sqrt(np.stack([((v[fc[:, (j + 1) % 3]] - v[fc[:, j]]) ** 2).sum(axis=1) for j in range(3)], axis=1))
+        corner = [gather(v, fc[:, j]) for j in range(3)]
+        side = np.sqrt(np.stack([np.einsum("ij,ij->i", d, d) for d in (corner[(j + 1) % 3] - corner[j] for j in range(3))], axis=1))
         fi, k = np.nonzero(side < tol)
         if len(fi) == 0:
             break
@@ -169,9 +170,9 @@ def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) ->
         short = e
         vf: dict[int, set[int]] = {}
         touched = set(short.ravel().tolist())
-        near = np.flatnonzero(np.isin(f, np.fromiter(touched, dtype=np.int64)).any(axis=1))
+        near = np.flatnonzero(_touches(f, np.fromiter(touched, dtype=np.int64), len(v)))
         ring = np.unique(f[near])
-        for g in np.flatnonzero(np.isin(f, ring).any(axis=1)).tolist():
+        for g in np.flatnonzero(_touches(f, ring, len(v))).tolist():
             for x in f[g].tolist():
                 vf.setdefault(x, set()).add(g)
         alive = np.ones(len(f), dtype=bool)
@@ -201,11 +202,18 @@ def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) ->
         total += done
         if done == 0:
             break
-        cand = np.flatnonzero(np.isin(f, np.asarray(moved, dtype=np.int64)).any(axis=1))
+        cand = np.flatnonzero(_touches(f, np.asarray(moved, dtype=np.int64), len(v)))
     used = np.flatnonzero(np.bincount(f.ravel(), minlength=len(v)))
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return v[used], remap[f], total
+
+
+def _touches(faces: np.ndarray, verts: np.ndarray, n: int) -> np.ndarray:
+    """(f,) bool: faces with a corner among ``verts`` (a mask lookup; ``np.isin`` sorts)."""
+    mask = np.zeros(n, dtype=bool)
+    mask[verts] = True
+    return np.take(mask, faces).any(axis=1)
 
 
 def flip_caps(vertices: np.ndarray, faces: np.ndarray, max_angle: float = 179.0) -> tuple[np.ndarray, int]:
@@ -279,10 +287,11 @@ def check_mesh(mesh: trimesh.Trimesh) -> MeshCheck:
     g = coo_matrix((np.ones(len(a)), (a, b)), shape=(nv, nv))
     _, label = connected_components(g, directed=False)
     bodies = int(np.count_nonzero(np.bincount(label[used])))
-    tri = v[f]
-    vol = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
-    t32 = np.asarray(v, dtype=np.float32).astype(np.float64)[f]
-    area2 = np.linalg.norm(np.cross(t32[:, 1] - t32[:, 0], t32[:, 2] - t32[:, 0]), axis=1)
+    p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
+    vol = float(np.einsum("ij,ij->i", p0, cross_rows(p1, p2)).sum() / 6.0)
+    v32 = np.asarray(v, dtype=np.float32).astype(np.float64)
+    q0, q1, q2 = (gather(v32, f[:, k]) for k in range(3))
+    area2 = row_norms(cross_rows(q1 - q0, q2 - q0))
     return MeshCheck(
         watertight=bool(watertight),
         winding_consistent=winding,
@@ -302,9 +311,9 @@ def stl_bytes(vertices: np.ndarray, faces: np.ndarray, header: bytes = b"cqcell 
     the rounded corners, in float32 as readers do, leaves nothing to fix.
     """
     v = np.asarray(vertices, dtype=np.float32)
-    tri = v[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    tri = np.stack([gather(v, faces[:, k]) for k in range(3)], axis=1)
+    n = cross_rows(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = row_norms(n)[:, None]
     n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
     rec = np.zeros(len(faces), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
     rec["n"] = n
