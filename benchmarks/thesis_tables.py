@@ -9,14 +9,17 @@ sample length from shared/reference/thesis_tables.json) it prints the surface
 mesh statistics (Table 4-4 quantities), the offset statistics of both methods
 and their times, and the ratio of our whole ``mesh`` stage time (read, sample,
 mesh, offset) to the thesis's fast-offset time alone. With ``--peers`` it also
-meshes the same surfaces with gmsh (Algorithm 8 + Blossom recombination and
-Algorithm 11) when gmsh is installed, in the same process.
+meshes the same surfaces with the peers that are installed: gmsh (Algorithm 8 +
+Blossom recombination, and Algorithm 11), Instant Meshes (pyinstantmeshes) and
+QuadriFlow (pyQuadriFlow), each call in its own process with a time limit.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import os
 import time
 from pathlib import Path
 
@@ -79,32 +82,110 @@ def offset_example(s, smp, m, D, method):
     }
 
 
-def gmsh_peer(surface, L, algorithm, timeout: float = 120.0):
-    """gmsh on the same triangles, in its own process: gmsh has crashed or hung the interpreter on some surfaces."""
+def run_peer(name: str, surface, L: float, timeout: float = 120.0, **kw) -> dict:
+    """Run one peer mesher in its own process (a crash or a hang is reported, not fatal)."""
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_gmsh_child, args=(child, surface.vertices, surface.faces, L, algorithm))
+    proc = ctx.Process(target=_peer_child, args=(child, name, surface.vertices, surface.faces, L, kw))
     proc.start()
     child.close()
     if parent.poll(timeout):
         try:
             result = parent.recv()
         except EOFError:
-            result = {"error": f"gmsh crashed (status {proc.exitcode})"}
+            result = {"error": f"{name} crashed (status {proc.exitcode})"}
         proc.join(30)
     else:
-        result = {"error": f"gmsh took over {timeout:.0f} s"}
+        result = {"error": f"{name} took over {timeout:.0f} s"}
     if proc.is_alive():
         proc.terminate()
         proc.join(5)
     return result
 
 
-def _gmsh_child(conn, vertices, faces, L, algorithm):
-    conn.send(_gmsh_peer(vertices, faces, L, algorithm))
+def gmsh_peer(surface, L, algorithm, timeout: float = 120.0):
+    return run_peer("gmsh", surface, L, timeout, algorithm=algorithm)
+
+
+def _peer_child(conn, name, vertices, faces, L, kw):
+    os.dup2(os.open(os.devnull, os.O_WRONLY), 1)  # the C++ meshers print progress on stdout
+    fn = {"gmsh": _gmsh_peer, "instant_meshes": _instant_meshes_peer, "quadriflow": _quadriflow_peer}[name]
+    try:
+        conn.send(fn(vertices, faces, L, **kw))
+    except Exception as exc:  # a peer that fails on a surface is reported, not fatal
+        conn.send({"error": str(exc).splitlines()[0][:60]})
     conn.close()
+
+
+def _peer_stats(pts: np.ndarray, polys: list, L: float, area: float, seconds: float) -> dict:
+    """Table 5-1 quantities of a peer's polygons; faces of five or more sides are counted, not measured."""
+    quads = np.array([p for p in polys if len(set(p)) == 4 and len(p) == 4], dtype=np.int64).reshape(-1, 4)
+    tris = np.array([[x for k, x in enumerate(p) if x != p[k - 1]] for p in polys if len(set(p)) == 3], dtype=np.int64).reshape(-1, 3)
+    other = sum(1 for p in polys if len(set(p)) > 4)
+    if len(quads) == 0:
+        return {"error": f"no quads ({len(tris)} triangles)"}
+    skew, ar = quad_skew_aspect(pts[quads])
+    return {
+        "quads": len(quads),
+        "tris": len(tris),
+        "other": other,
+        "pct_tris": 100 * len(tris) / max(1, len(tris) + len(quads)),
+        "skew_mean": float(skew.mean()),
+        "ar_mean": float(ar.mean()),
+        "side_pct": float(100 * side_lengths(pts, quads).mean() / L),
+        "coverage": float(mesh_area(pts, quads, tris) / area),
+        "seconds": seconds,
+    }
+
+
+def _fine_input(vertices, faces, L):
+    """The STL triangles split to at most L/4: field-aligned meshers need an input finer than their target."""
+    import trimesh
+
+    return trimesh.remesh.subdivide_to_size(vertices, faces, L / 4)
+
+
+def _instant_meshes_peer(vertices, faces, L):
+    """Instant Meshes (pyinstantmeshes), quad-dominant, aligned to boundaries, creases over 30 degrees kept."""
+    import tempfile
+
+    import pyinstantmeshes
+    import trimesh
+
+    from cqcell.surface.topology import Surface
+
+    v, f = _fine_input(vertices, faces, L)
+    with tempfile.TemporaryDirectory() as tmp:
+        trimesh.Trimesh(v, f, process=False).export(f"{tmp}/in.obj")
+        t0 = time.perf_counter()
+        pyinstantmeshes.remesh_file(
+            f"{tmp}/in.obj", f"{tmp}/out.obj", target_edge_length=L, align_to_boundaries=True, crease_angle=30.0, deterministic=True
+        )
+        dt = time.perf_counter() - t0
+        pts, polys = [], []
+        with open(f"{tmp}/out.obj") as fh:  # read ourselves: the binding's arrays are triangulated
+            for line in fh:
+                if line.startswith("v "):
+                    pts.append([float(x) for x in line.split()[1:4]])
+                elif line.startswith("f "):
+                    polys.append([int(x.split("/")[0]) - 1 for x in line.split()[1:]])
+    return _peer_stats(np.array(pts), polys, L, Surface(vertices, faces).area, dt)
+
+
+def _quadriflow_peer(vertices, faces, L):
+    """QuadriFlow (pyQuadriFlow), pure quads, face count area / L^2, sharp features and boundary kept."""
+    from pyQuadriFlow.pyQuadriFlow import pyquadriflow
+
+    from cqcell.surface.topology import Surface
+
+    area = Surface(vertices, faces).area
+    v, f = _fine_input(vertices, faces, L)
+    t0 = time.perf_counter()
+    out = pyquadriflow(int(round(area / L**2)), 0, v.tolist(), f.tolist(), True, True, False, False, False)
+    dt = time.perf_counter() - t0
+    return _peer_stats(np.array(out["vertices"], dtype=float), out["faces"], L, area, dt)
 
 
 def _gmsh_peer(vertices, faces, L, algorithm):
@@ -141,30 +222,23 @@ def _gmsh_peer(vertices, faces, L, algorithm):
         pts = np.zeros((int(nt.max()) + 1, 3))
         pts[nt.astype(int)] = coords.reshape(-1, 3)
         types, _, conn = gmsh.model.mesh.getElements(2)
-        quads = np.zeros((0, 4), int)
-        tris = np.zeros((0, 3), int)
+        polys: list = []
         for t, c in zip(types, conn):
-            if t == 3:
-                quads = c.astype(int).reshape(-1, 4)
-            elif t == 2:
-                tris = c.astype(int).reshape(-1, 3)
-        if len(quads) == 0:
-            return {"error": f"no quads ({len(tris)} triangles)"}
-        skew, ar = quad_skew_aspect(pts[quads])
-        sides = side_lengths(pts, quads).ravel()
-        return {
-            "quads": len(quads),
-            "tris": len(tris),
-            "pct_tris": 100 * len(tris) / max(1, len(tris) + len(quads)),
-            "skew_mean": float(skew.mean()),
-            "ar_mean": float(ar.mean()),
-            "side_pct": float(100 * sides.mean() / L),
-            "seconds": dt,
-        }
+            if t in (2, 3):
+                polys += c.astype(int).reshape(-1, 4 if t == 3 else 3).tolist()
+        return _peer_stats(pts, polys, L, surface.area, dt)
     except Exception as exc:  # a peer that fails on a surface is reported, not fatal
         return {"error": str(exc).splitlines()[0][:60]}
     finally:
         gmsh.finalize()
+
+
+PEERS = [
+    ("gmsh8", "gmsh", lambda s, L: gmsh_peer(s, L, 8)),
+    ("gmsh11", "gmsh", lambda s, L: gmsh_peer(s, L, 11)),
+    ("instant_meshes", "pyinstantmeshes", lambda s, L: run_peer("instant_meshes", s, L)),
+    ("quadriflow", "pyQuadriFlow", lambda s, L: run_peer("quadriflow", s, L)),
+]
 
 
 def compare_flattening(tables: dict) -> None:
@@ -250,13 +324,9 @@ def main() -> None:
             "pointcloud_seconds": pc_s,
         }
         if args.peers:
-            try:
-                import gmsh  # noqa: F401
-
-                rec["gmsh8"] = gmsh_peer(s, inp["element_side"], 8)
-                rec["gmsh11"] = gmsh_peer(s, inp["element_side"], 11)
-            except ImportError:
-                pass
+            for key, module, run in PEERS:
+                if importlib.util.find_spec(module) is not None:
+                    rec[key] = run(s, inp["element_side"])
         results.append(rec)
 
     print("\nOffset (corner-to-corner distance / D) and times; ratio = thesis fast-offset time / our whole mesh stage")
@@ -271,20 +341,23 @@ def main() -> None:
             f"{t_all:>7.2f} {tf['time_s']:>9.0f} {tf['time_s'] / t_all:>8.0f} {pc['mean']:>8.5f} {pc_s:>6.2f} {ex['offset_original']['time_s']:>12.0f}"
         )
 
-    if args.peers and any("gmsh8" in r for r in results):
-        print("\nPeer quad meshers on the same STL triangles (same process): % tris, mean skew, mean AR, side %L")
+    if args.peers and any(key in r for r in results for key, _, _ in PEERS):
+        print(
+            "\nPeer quad meshers on the same STL triangles (same run): % tris, mean skew, mean AR, side %L, coverage %, faces of 5+ sides"
+        )
         for r in results:
-            for key, label in (("gmsh8", "gmsh 8+Blossom"), ("gmsh11", "gmsh 11")):
+            m = r["mesh"]
+            print(
+                f"{r['name']:14s} {'cqcell':15s} {m['pct_tris']:6.1f} {m['skew_mean']:7.2f} {m['ar_mean']:7.3f} {m['side_pct']:7.1f} {100 * m['coverage']:6.1f}"
+            )
+            for key, _, _ in PEERS:
                 g = r.get(key, {})
                 if "error" in g:
-                    print(f"{r['name']:14s} {label:15s} failed: {g['error']}")
+                    print(f"{'':14s} {key:15s} failed: {g['error']}")
                 elif g:
                     print(
-                        f"{r['name']:14s} {label:15s} {g['pct_tris']:6.1f} {g['skew_mean']:7.2f} {g['ar_mean']:7.3f} {g['side_pct']:7.1f}"
+                        f"{'':14s} {key:15s} {g['pct_tris']:6.1f} {g['skew_mean']:7.2f} {g['ar_mean']:7.3f} {g['side_pct']:7.1f} {100 * g['coverage']:6.1f} {g['other']:4d}"
                     )
-            print(
-                f"{r['name']:14s} {'cqcell':15s} {r['mesh']['pct_tris']:6.1f} {r['mesh']['skew_mean']:7.2f} {r['mesh']['ar_mean']:7.3f} {r['mesh']['side_pct']:7.1f}"
-            )
 
     # Sensitivity studies on example 3 (Tables 4-29 and 4-30).
     ex3 = next(e for e in tables["examples"] if e["name"] == "plane_concave")

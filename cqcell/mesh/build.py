@@ -17,7 +17,7 @@ from .grid import Patch, mesh_partition
 from .matching import BoundaryLines, match_boundaries, on_surface_edge, zip_cracks
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
-from .quality import conformity, newell_normals
+from .quality import conformity, newell_normals, quad_skew_aspect, side_lengths
 from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
 
 log = logging.getLogger(__name__)
@@ -117,7 +117,29 @@ def build_surface_mesh(
             )
         return mesh
     nodes = boundary_nodes(surface, parts.labels, L)
+    # Grid spacing matched to the boundary nodes is exact on developable partitions and can
+    # stretch cells on doubly curved ones: build both and keep the better mesh.
+    meshes = [_shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, m) for m in (True, False)]
+    return min(meshes, key=lambda mesh: mesh_score(mesh, L))
 
+
+def mesh_score(mesh: SurfaceMesh, L: float) -> float:
+    """Badness of a surface mesh: % triangles / 2 + mean skew + 20 (mean AR - 1).
+
+    With these weights 2 % triangles, 1 degree of mean skew and a mean aspect
+    ratio 0.05 above 1 count alike. A mean side more than 2.5 % off L is
+    penalised steeply, since the cells must keep their size.
+    """
+    if len(mesh.quads) == 0:
+        return np.inf
+    skew, ar = quad_skew_aspect(mesh.points[mesh.quads])
+    side = float(side_lengths(mesh.points, mesh.quads).mean()) / L
+    pct = 100.0 * len(mesh.tris) / mesh.n_elements
+    return pct / 2 + float(skew.mean()) + 20.0 * (float(ar.mean()) - 1.0) + 200.0 * max(0.0, abs(side - 1.0) - 0.025)
+
+
+def _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, match_spacing) -> SurfaceMesh:
+    """The mesh on shared boundary nodes, with or without grid spacing matched to them."""
     pts = [nodes.points]
     kind = [nodes.kind]
     ref = [nodes.ref]
@@ -125,7 +147,7 @@ def build_surface_mesh(
     n_total = len(nodes.points)
     for p in range(parts.count):
         fids = parts.faces_of(p)
-        patch = mesh_partition(surface, fids, nodes, L, n_total, flattening)
+        patch = mesh_partition(surface, fids, nodes, L, n_total, flattening, match_spacing=match_spacing)
         patches.append(patch)
         pts.append(patch.new_points)
         kind.append(np.full(len(patch.new_points), SampleKind.FACE, dtype=np.int8))

@@ -135,8 +135,30 @@ def segment_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, c
     return out
 
 
-def _grid_offset(node_uv: np.ndarray, segs: np.ndarray, L: float) -> np.ndarray:
-    """Grid origin that puts grid lines on boundary segments parallel to the axes."""
+def _grid_spacing(node_uv: np.ndarray, segs: np.ndarray, L: float) -> np.ndarray:
+    """(2,) float: grid spacing along u and v that matches the boundary nodes on axis-parallel lines.
+
+    A boundary line of length l carries ``round(l / L)`` equal pieces, so its
+    node spacing is close to, but not exactly, L. A grid with that spacing
+    meets the line's nodes one for one, which keeps the band next to the line
+    square. Axes without such a line keep L.
+    """
+    d = node_uv[segs[:, 1]] - node_uv[segs[:, 0]]
+    out = np.full(2, float(L))
+    for axis in (0, 1):
+        other = 1 - axis
+        step = np.abs(d[:, axis])
+        along = (np.abs(d[:, other]) < 0.1 * step) & (step > 0.9 * L) & (step < 1.1 * L)
+        if np.count_nonzero(along) >= 2:
+            w = step[along]
+            order = np.argsort(w)
+            cum = np.cumsum(w[order])
+            out[axis] = float(w[order][np.searchsorted(cum, 0.5 * cum[-1])])  # length-weighted median
+    return out
+
+
+def _grid_offset(node_uv: np.ndarray, segs: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Grid origin that puts grid lines on boundary segments parallel to the axes (spacing ``h`` per axis)."""
     d = node_uv[segs[:, 1]] - node_uv[segs[:, 0]]
     mid = 0.5 * (node_uv[segs[:, 1]] + node_uv[segs[:, 0]])
     w = np.linalg.norm(d, axis=1)
@@ -146,10 +168,10 @@ def _grid_offset(node_uv: np.ndarray, segs: np.ndarray, L: float) -> np.ndarray:
         along = np.abs(d[:, axis]) < 0.1 * np.abs(d[:, other])
         if not np.any(along):
             continue
-        phase = np.exp(2j * np.pi * mid[along, axis] / L)
+        phase = np.exp(2j * np.pi * mid[along, axis] / h[axis])
         z = np.sum(w[along] * phase)
         if abs(z) > 0:
-            out[axis] = np.angle(z) / (2 * np.pi) * L
+            out[axis] = np.angle(z) / (2 * np.pi) * h[axis]
     return out
 
 
@@ -194,6 +216,7 @@ def mesh_partition(
     first_new_node: int,
     method: Flattening = Flattening.LSCM,
     margin: float = 0.6,
+    match_spacing: bool = True,
 ) -> Patch:
     """Mesh one partition with grid squares and band triangles.
 
@@ -211,6 +234,8 @@ def mesh_partition(
     method : Flattening
     margin : float
         Inner grid vertices keep at least ``margin * L`` from the boundary nodes' polygon.
+    match_spacing : bool
+        Grid spacing per axis from the boundary nodes (:func:`_grid_spacing`) instead of L.
 
     Returns
     -------
@@ -264,16 +289,17 @@ def mesh_partition(
     angle = dominant_direction(nuv, segs)
     uv_r = rotate(uv, angle)
     nuv = rotate(nuv, angle)
-    origin = _grid_offset(nuv, segs, L)
+    h = _grid_spacing(nuv, segs, L) if match_spacing else np.full(2, float(L))
+    origin = _grid_offset(nuv, segs, h)
 
     lo, hi = uv_r.min(axis=0) - L, uv_r.max(axis=0) + L
-    i0 = int(np.floor((lo[0] - origin[0]) / L))
-    j0 = int(np.floor((lo[1] - origin[1]) / L))
-    ni = int(np.ceil((hi[0] - origin[0]) / L)) - i0 + 1
-    nj = int(np.ceil((hi[1] - origin[1]) / L)) - j0 + 1
+    i0 = int(np.floor((lo[0] - origin[0]) / h[0]))
+    j0 = int(np.floor((lo[1] - origin[1]) / h[1]))
+    ni = int(np.ceil((hi[0] - origin[0]) / h[0])) - i0 + 1
+    nj = int(np.ceil((hi[1] - origin[1]) / h[1])) - j0 + 1
     gi, gj = np.meshgrid(np.arange(ni) + i0, np.arange(nj) + j0, indexing="ij")
     gi, gj = gi.ravel(), gj.ravel()
-    guv = np.stack([origin[0] + gi * L, origin[1] + gj * L], 1)
+    guv = np.stack([origin[0] + gi * h[0], origin[1] + gj * h[1]], 1)
     tri, bary = locate(guv, uv_r, faces_l)
     inside = tri >= 0
     poly = _polygon(nuv, seg_list)
@@ -322,12 +348,12 @@ def mesh_partition(
     if len(tri_out["vertices"]) != len(pts):
         # Boundary and staircase crossed: a tighter partition needs a wider margin.
         if margin < 1.5:
-            return mesh_partition(surface, face_ids, nodes, cell_size, first_new_node, method, margin + 0.25)
+            return mesh_partition(surface, face_ids, nodes, cell_size, first_new_node, method, margin + 0.25, match_spacing)
         band = band[np.all(band < len(pts), axis=1)]
     cen = pts[band].mean(axis=1)
     keep = poly.contains_points(cen)
-    ci = np.floor((cen[:, 0] - origin[0]) / L + 1e-9).astype(np.int64)
-    cj = np.floor((cen[:, 1] - origin[1]) / L + 1e-9).astype(np.int64)
+    ci = np.floor((cen[:, 0] - origin[0]) / h[0] + 1e-9).astype(np.int64)
+    cj = np.floor((cen[:, 1] - origin[1]) / h[1] + 1e-9).astype(np.int64)
     keep &= np.array([(a, b) not in cells for a, b in zip(ci.tolist(), cj.tolist())], dtype=bool)
     band = band[keep]
     # Counter-clockwise in the flat frame, like the STL winding.

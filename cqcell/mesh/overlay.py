@@ -175,7 +175,7 @@ def overlay_partition(
 
     # Orientation control (§5.3.2): grid axes and lines follow the boundary.
     uv = rotate(uv, dominant_direction(uv, segs))
-    origin = _grid_offset(uv, segs, L)
+    origin = _grid_offset(uv, segs, np.full(2, L))
     lo, hi = uv.min(axis=0) - L, uv.max(axis=0) + L
     i0, j0 = np.floor((lo - origin) / L).astype(int)
     ni, nj = (np.ceil((hi - origin) / L).astype(int) - (i0, j0)) + 1
