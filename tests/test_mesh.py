@@ -102,3 +102,16 @@ def test_mesh_does_not_depend_on_the_model_units(name):
         skew, _ = quad_skew_aspect(m.points[m.quads])
         results.append((m.partitions.count, len(m.quads), len(m.tris), round(float(skew.mean()), 6)))
     assert results[0] == results[1] == results[2], results
+
+
+def test_a_rectangle_that_is_no_multiple_of_the_cell_is_meshed_without_skew():
+    """Known answer: 1.03 x 0.67 at L = 0.1 has 10 x 7 pieces on its sides, so 70 rectangles of 0.103 x 0.0957."""
+    from .conftest import grid_tris
+
+    s, _ = surface_from_triangles(grid_tris(5, 4) * np.array([1.03 / 5, 0.67 / 4, 1.0]))
+    m = build_surface_mesh(s, None, 0.1, 0.5)
+    assert (len(m.quads), len(m.tris)) == (70, 0)
+    skew, ar = quad_skew_aspect(m.points[m.quads])
+    assert skew.max() < 1e-6
+    assert ar.max() == pytest.approx(0.103 / (0.67 / 7), rel=1e-6)
+    assert mesh_area(m.points, m.quads, m.tris) == pytest.approx(1.03 * 0.67, rel=1e-9)
