@@ -96,7 +96,12 @@ def corner_cosines(points: np.ndarray, tris: np.ndarray) -> np.ndarray:
 
 
 def flip_flat_corners(
-    points: np.ndarray, tris: np.ndarray, limit: float, normals: np.ndarray | None = None, passes: int = 1
+    points: np.ndarray,
+    tris: np.ndarray,
+    limit: float,
+    normals: np.ndarray | None = None,
+    passes: int = 1,
+    candidates: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int]:
     """Flip the edge opposite a corner of ``limit`` degrees or more with the triangle beyond it.
 
@@ -117,6 +122,8 @@ def flip_flat_corners(
         the neighbour's own normal (the flat triangle's is ill-conditioned).
     passes : int
         Later passes look only at triangles an earlier one rewrote.
+    candidates : (c,) int or None
+        Triangles the first pass looks at (None: all).
 
     Returns
     -------
@@ -125,7 +132,7 @@ def flip_flat_corners(
     """
     tris = tris.copy()
     cos_limit = np.cos(np.radians(limit))
-    cand = np.arange(len(tris))
+    cand = np.arange(len(tris)) if candidates is None else np.asarray(candidates, dtype=np.int64)
     total = 0
     for _ in range(passes):
         if len(cand) == 0 or len(tris) < 2:

@@ -100,7 +100,8 @@ def stitched_lattice(
     faces : (f, 3) int
         Outward wound.
     stats : dict
-        ``clean_nodes``, ``union_hubs``.
+        ``clean_nodes``, ``union_hubs``, and ``first_union_face``: faces from
+        there on come from boolean unions (the others have no needles).
     """
     m = len(struts)
     n = segments
@@ -241,8 +242,10 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
     if failed:
         raise _NodeFailed(failed)
     # Every other hub: a manifold union of its spheres and half-struts, joined at the cut rings.
+    first_union_face = sum(len(f) for f in mesh.faces)
     unions = _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n)
-    return mesh.arrays() + ({"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": unions},)
+    stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": unions, "first_union_face": first_union_face}
+    return mesh.arrays() + (stats,)
 
 
 def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:

@@ -72,7 +72,8 @@ def lattice_mesh(
     length = float(np.median(layout.length))
     try:
         v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments)
-        v, f = _float32_safe(v, f, length)
+        # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
+        v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
         mesh = trimesh.Trimesh(v, f, process=False)
         check = check_mesh(mesh)
         if check.ok:
@@ -131,7 +132,9 @@ def lattice_manifold(
     return m3.Manifold.batch_boolean(parts, m3.OpType.Add)
 
 
-def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray, int]:
+def collapse_short_edges(
+    vertices: np.ndarray, faces: np.ndarray, tol: float, region: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """Collapse edges shorter than ``tol`` where the link condition keeps the mesh manifold.
 
     STL stores float32 coordinates: two vertices 1e-7 apart become one and
@@ -144,17 +147,22 @@ def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) ->
     vertices : (n, 3) float
     faces : (f, 3) int
     tol : float
+    region : (f,) bool or None
+        The only faces that can hold a short edge to begin with (None: all).
 
     Returns
     -------
     vertices : (n, 3) float
     faces : (g, 3) int
     collapsed : int
+    region : (g,) bool
+        ``region`` for the faces that are left.
     """
     v = vertices.copy()
     f = faces.copy()
+    region = np.ones(len(f), dtype=bool) if region is None else np.asarray(region, dtype=bool).copy()
     total = 0
-    cand = np.arange(len(f))  # faces that may hold a short edge: all, then those around moved vertices
+    cand = np.flatnonzero(region)  # faces that may hold a short edge: the region, then those around moved vertices
     for _ in range(10):
         fc = f[cand]
         corner = [gather(v, fc[:, j]) for j in range(3)]
@@ -199,6 +207,7 @@ def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) ->
             moved.append(a)
             done += 1
         f = f[alive]
+        region = region[alive]
         total += done
         if done == 0:
             break
@@ -206,7 +215,7 @@ def collapse_short_edges(vertices: np.ndarray, faces: np.ndarray, tol: float) ->
     used = np.flatnonzero(np.bincount(f.ravel(), minlength=len(v)))
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return v[used], remap[f], total
+    return v[used], remap[f], total, region
 
 
 def _touches(faces: np.ndarray, verts: np.ndarray, n: int) -> np.ndarray:
@@ -216,7 +225,9 @@ def _touches(faces: np.ndarray, verts: np.ndarray, n: int) -> np.ndarray:
     return np.take(mask, faces).any(axis=1)
 
 
-def flip_caps(vertices: np.ndarray, faces: np.ndarray, max_angle: float = 179.0) -> tuple[np.ndarray, int]:
+def flip_caps(
+    vertices: np.ndarray, faces: np.ndarray, max_angle: float = 179.0, region: np.ndarray | None = None
+) -> tuple[np.ndarray, int]:
     """Flip the long edge of *cap* triangles (one corner near 180 degrees) with their neighbour.
 
     A cap has no short edge, so edge collapse leaves it; its normal is
@@ -229,13 +240,15 @@ def flip_caps(vertices: np.ndarray, faces: np.ndarray, max_angle: float = 179.0)
         Consistently wound.
     max_angle : float
         Corners above this many degrees make a cap.
+    region : (f,) bool or None
+        The only faces that can be caps to begin with (None: all).
 
     Returns
     -------
     faces : (f, 3) int
     flipped : int
     """
-    return flip_flat_corners(vertices, faces, max_angle, passes=3)
+    return flip_flat_corners(vertices, faces, max_angle, passes=3, candidates=None if region is None else np.flatnonzero(region))
 
 
 def clean_mesh(man: m3.Manifold, length: float) -> trimesh.Trimesh:
@@ -245,10 +258,13 @@ def clean_mesh(man: m3.Manifold, length: float) -> trimesh.Trimesh:
     return trimesh.Trimesh(v, f, process=False)
 
 
-def _float32_safe(v: np.ndarray, f: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """Collapse needles (edges under 1e-4 of the strut length), then flip caps: no facet whose float32 normal is ill-conditioned."""
-    v, f, _ = collapse_short_edges(v, f, 1e-4 * length)
-    f, _ = flip_caps(v, f)
+def _float32_safe(v: np.ndarray, f: np.ndarray, length: float, region: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Collapse needles (edges under 1e-4 of the strut length), then flip caps: no facet whose float32 normal is ill-conditioned.
+
+    ``region`` (f,) bool limits the search to the faces that can have them.
+    """
+    v, f, _, region = collapse_short_edges(v, f, 1e-4 * length, region)
+    f, _ = flip_caps(v, f, region=region)
     return v, f
 
 
