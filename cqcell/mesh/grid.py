@@ -148,7 +148,7 @@ def _grid_spacing(node_uv: np.ndarray, segs: np.ndarray, L: float) -> np.ndarray
     for axis in (0, 1):
         other = 1 - axis
         step = np.abs(d[:, axis])
-        along = (np.abs(d[:, other]) < 0.1 * step) & (step > 0.9 * L) & (step < 1.1 * L)
+        along = (np.abs(d[:, other]) < 0.1 * step) & (step > 0.8 * L) & (step < 1.25 * L)
         if np.count_nonzero(along) >= 2:
             w = step[along]
             order = np.argsort(w)
