@@ -115,3 +115,22 @@ def test_a_rectangle_that_is_no_multiple_of_the_cell_is_meshed_without_skew():
     assert skew.max() < 1e-6
     assert ar.max() == pytest.approx(0.103 / (0.67 / 7), rel=1e-6)
     assert mesh_area(m.points, m.quads, m.tris) == pytest.approx(1.03 * 0.67, rel=1e-9)
+
+
+def test_a_staircase_boundary_has_no_corners_but_its_ends():
+    """Partition boundaries follow STL edges; measured over the cell size, a staircase of unit steps is one line."""
+    from cqcell.mesh.boundary import find_corners, partition_edges
+
+    from .conftest import grid_tris
+
+    s, _ = surface_from_triangles(grid_tris(8, 8))
+    cell = np.floor(s.vertices[s.faces].mean(axis=1)[:, :2]).astype(int)
+    labels = (cell.sum(axis=1) >= 8).astype(np.int64)  # a diagonal staircase between two partitions
+    on = partition_edges(s, labels)
+    square = {(0.0, 0.0), (8.0, 0.0), (0.0, 8.0), (8.0, 8.0)}
+    for window in (0.0, 2.0):
+        c = find_corners(s, labels, on, np.radians(35.0), window)
+        pts = {tuple(p) for p in s.vertices[c][:, :2].tolist()}
+        staircase = {p for p in pts if p not in square and 0 < p[0] < 8 and 0 < p[1] < 8}
+        assert (len(staircase) > 10) if window == 0 else not staircase, (window, sorted(staircase))
+        assert {(0.0, 8.0), (8.0, 0.0)} <= pts  # the two ends, where it meets the surface edge

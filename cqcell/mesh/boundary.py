@@ -69,8 +69,23 @@ def partition_edges(surface: Surface, labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def find_corners(surface: Surface, labels: np.ndarray, on_pb: np.ndarray, corner_angle: float) -> np.ndarray:
-    """(v,) bool: vertices that end a boundary line."""
+def find_corners(surface: Surface, labels: np.ndarray, on_pb: np.ndarray, corner_angle: float, window: float = 0.0) -> np.ndarray:
+    """(v,) bool: vertices that end a boundary line.
+
+    Parameters
+    ----------
+    surface : Surface
+    labels : (f,) int
+    on_pb : (e,) bool
+        Edges on a partition or surface boundary.
+    corner_angle : float
+        A line turning by more than this (radians) ends there.
+    window : float
+        Arc length on either side over which the turn is measured. A boundary
+        that follows the STL's triangle edges zig-zags at every vertex; over a
+        window of about the cell side, only its real turns remain. 0 measures
+        each vertex against its two edges.
+    """
     nv = len(surface.vertices)
     e = surface.edges[on_pb]
     degree = np.bincount(e.ravel(), minlength=nv)
@@ -83,22 +98,50 @@ def find_corners(surface: Surface, labels: np.ndarray, on_pb: np.ndarray, corner
     on_surface_boundary[surface.edges[surface.boundary_edges].ravel()] = True
     corner |= (degree > 0) & (n_parts >= 3)
     corner |= on_surface_boundary & (n_parts >= 2)
-    # Sharp turns along a boundary line.
-    deg2 = np.flatnonzero(degree == 2)
-    if deg2.size:
-        inc: dict[int, list[int]] = {}
-        for a, b in e.tolist():
-            inc.setdefault(a, []).append(b)
-            inc.setdefault(b, []).append(a)
-        v = surface.vertices
-        for x in deg2.tolist():
-            p, q = inc[x]
-            d1 = v[x] - v[p]
-            d2 = v[q] - v[x]
+    # Sharp turns along each line between those corners.
+    v = surface.vertices
+    turns = corner.copy()
+    for cv, _ in _walk_chains(surface, on_pb, turns):
+        pts = v[cv]
+        if len(pts) < 3:
+            continue
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        closed = cv[0] == cv[-1]
+        angle = np.zeros(len(cv))
+        # A closed loop without corners starts at an arbitrary vertex, which is measured too.
+        for i in range(0 if closed and not corner[cv[0]] else 1, len(cv) - 1):
+            w = max(window, min(seg[i - 1], seg[i]))  # seg[-1] closes the loop when i == 0
+            behind = _along(pts, s, s[i] - w, closed)
+            ahead = _along(pts, s, s[i] + w, closed)
+            d1, d2 = pts[i] - behind, ahead - pts[i]
             c = d1 @ d2 / (np.linalg.norm(d1) * np.linalg.norm(d2) + 1e-300)
-            if np.arccos(np.clip(c, -1, 1)) > corner_angle:
-                corner[x] = True
+            angle[i] = np.arccos(np.clip(c, -1, 1))
+        # The sharpest vertex of each run over the limit (neighbours within the window) ends the line.
+        over = angle > corner_angle
+        if closed and over[0]:
+            corner[cv[0]] = True
+        i = 1
+        while i < len(cv) - 1:
+            if over[i]:
+                j = i
+                while j + 1 < len(cv) - 1 and over[j + 1] and s[j + 1] - s[j] <= window:
+                    j += 1
+                corner[cv[i + int(np.argmax(angle[i : j + 1]))]] = True
+                i = j + 1
+            else:
+                i += 1
     return corner
+
+
+def _along(pts: np.ndarray, s: np.ndarray, t: float, closed: bool) -> np.ndarray:
+    """Point at arc length ``t`` on a polyline (wrapped if closed, clamped if open)."""
+    total = s[-1]
+    t = t % total if closed and total > 0 else min(max(t, 0.0), total)
+    j = int(np.clip(np.searchsorted(s, t, side="right") - 1, 0, len(pts) - 2))
+    seg = s[j + 1] - s[j]
+    f = (t - s[j]) / seg if seg > 0 else 0.0
+    return (1 - f) * pts[j] + f * pts[j + 1]
 
 
 def _walk_chains(surface: Surface, on_pb: np.ndarray, corner: np.ndarray) -> list[tuple[list[int], list[int]]]:
@@ -162,7 +205,7 @@ def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corne
     BoundaryNodes
     """
     on_pb = partition_edges(surface, labels)
-    corner = find_corners(surface, labels, on_pb, corner_angle)
+    corner = find_corners(surface, labels, on_pb, corner_angle, window=cell_size)
     chains_v = _walk_chains(surface, on_pb, corner)
     v = surface.vertices
     E = surface.edges
