@@ -127,10 +127,9 @@ def test_a_staircase_boundary_has_no_corners_but_its_ends():
     cell = np.floor(s.vertices[s.faces].mean(axis=1)[:, :2]).astype(int)
     labels = (cell.sum(axis=1) >= 8).astype(np.int64)  # a diagonal staircase between two partitions
     on = partition_edges(s, labels)
-    square = {(0.0, 0.0), (8.0, 0.0), (0.0, 8.0), (8.0, 8.0)}
     for window in (0.0, 2.0):
         c = find_corners(s, labels, on, np.radians(35.0), window)
         pts = {tuple(p) for p in s.vertices[c][:, :2].tolist()}
-        staircase = {p for p in pts if p not in square and 0 < p[0] < 8 and 0 < p[1] < 8}
+        staircase = {p for p in pts if 0 < p[0] < 8 and 0 < p[1] < 8}
         assert (len(staircase) > 10) if window == 0 else not staircase, (window, sorted(staircase))
-        assert {(0.0, 8.0), (8.0, 0.0)} <= pts  # the two ends, where it meets the surface edge
+        assert {(1.0, 8.0), (8.0, 1.0)} <= pts  # the two ends, where it meets the surface edge

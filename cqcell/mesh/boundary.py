@@ -111,6 +111,8 @@ def find_corners(surface: Surface, labels: np.ndarray, on_pb: np.ndarray, corner
         angle = np.zeros(len(cv))
         # A closed loop without corners starts at an arbitrary vertex, which is measured too.
         for i in range(0 if closed and not corner[cv[0]] else 1, len(cv) - 1):
+            if not closed and min(s[i], s[-1] - s[i]) < window:
+                continue  # a corner this near an end would leave a line shorter than the window
             w = max(window, min(seg[i - 1], seg[i]))  # seg[-1] closes the loop when i == 0
             behind = _along(pts, s, s[i] - w, closed)
             ahead = _along(pts, s, s[i] + w, closed)
