@@ -108,7 +108,7 @@ def build_surface_mesh(
     if BoundaryMatching(boundary_matching) is BoundaryMatching.THESIS:
         if samples is None:
             raise MeshError("thesis boundary matching needs the surface samples")
-        mesh = _finish(surface, parts, L, merge_pairs, *_thesis_elements(surface, samples, parts, L, flattening))
+        mesh = _finish(parts, L, merge_pairs, *_thesis_elements(surface, samples, parts, L, flattening))
         bad = {k: v for k, v in mesh.conformity().items() if v}
         if bad:
             log.warning(
@@ -178,10 +178,10 @@ def _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples,
     rank[: len(nodes.points)] = np.where(nodes.is_corner, 2, 1)
     chains_of = _chain_membership(nodes, len(points))
 
-    return _finish(surface, parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP, rank, chains_of, on_edge, patches, {})
+    return _finish(parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP, rank, chains_of, on_edge, patches, {})
 
 
-def _finish(surface, parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP, rank, chains_of, on_edge, patches, extra):
+def _finish(parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP, rank, chains_of, on_edge, patches, extra):
     """Quality checks, then drop unused nodes (keeping their order) into a SurfaceMesh."""
     if len(Q) + len(T) == 0:
         raise MeshError("the surface mesh is empty; choose a --cell-size smaller than the surface")
@@ -212,7 +212,7 @@ def _finish(surface, parts, L, merge_pairs, points, kind_a, ref_a, Q, T, QP, TP,
 def _thesis_elements(surface: Surface, samples: Samples, parts: Partitions, L: float, flattening: Flattening):
     """Per-partition grid matching (§3.5) joined by boundary matching (§3.6), as mesh arrays."""
     on_pb = partition_edges(surface, parts.labels)
-    corner = find_corners(surface, parts.labels, on_pb, np.radians(35.0))
+    corner = find_corners(surface, parts.labels, on_pb, np.radians(35.0), window=L)
     chains = _walk_chains(surface, on_pb, corner)  # marks a corner on every corner-less loop
     index = SampleIndex.of(samples, len(surface.vertices), len(surface.edges))
     lines = BoundaryLines.of(surface, parts.labels, chains, samples, index)
@@ -222,11 +222,11 @@ def _thesis_elements(surface: Surface, samples: Samples, parts: Partitions, L: f
     quads, tris, qpart, tpart = _split_elements(elements)
     # Points snapped onto one boundary line can leave a flat element; it goes, and the crack it leaves is zipped.
     flat = 1e-3 * L * L
-    keep = [
-        (p, el)
-        for el, p in list(zip(quads, qpart)) + list(zip(tris, tpart))
-        if np.linalg.norm(newell_normals(samples.points, np.array([el]))) > flat
-    ]
+    keep = []
+    for els, parts_of in ((quads, qpart), (tris, tpart)):
+        if els:
+            area2 = np.linalg.norm(newell_normals(samples.points, np.array(els)), axis=1)
+            keep += [(p, el) for el, p, a in zip(els, parts_of, area2) if a > flat]
     quads, tris, qpart, tpart = _split_elements(keep)
     cracks = 0
     for _ in range(3):
