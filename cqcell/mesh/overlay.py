@@ -81,8 +81,6 @@ class PartitionGrid:
     quads : (q, 4) int
     tris : (t, 3) int
         Elements as sample indices, counter-clockwise in the flat frame.
-    rank : dict
-        Sample -> INSIDE, BOUNDARY or CORNER, for every sample the elements use.
     uv_vertices, uv_faces : arrays
         The flattened, rotated partition (for figures).
     grid_uv : (g, 2) float
@@ -93,7 +91,6 @@ class PartitionGrid:
 
     quads: np.ndarray
     tris: np.ndarray
-    rank: dict[int, int]
     uv_vertices: np.ndarray
     uv_faces: np.ndarray
     grid_uv: np.ndarray
@@ -265,12 +262,10 @@ def overlay_partition(
             continue
         (quads if len(cyc) == 4 else tris).append([x for x, _ in cyc])
     used = rank >= 0
-    rank_of = {int(x): int(r) for x, r in zip(ids[used], rank[used])}
     bmask = used & (rank > INSIDE)
     return PartitionGrid(
         quads=np.array(quads, dtype=np.int64).reshape(-1, 4),
         tris=np.array(tris, dtype=np.int64).reshape(-1, 3),
-        rank=rank_of,
         uv_vertices=uv,
         uv_faces=faces_l,
         grid_uv=guv[used & (rank == INSIDE)],
