@@ -208,6 +208,45 @@ def _remove_pinches(cells: set[tuple[int, int]]) -> set[tuple[int, int]]:
     return cells
 
 
+def flat_partition(surface: Surface, face_ids: np.ndarray, method: Flattening) -> tuple:
+    """One partition, flattened.
+
+    Returns
+    -------
+    verts : (n,) int
+        Surface vertex of each local vertex.
+    faces : (k, 3) int
+        Local faces.
+    xyz, uv : (n, 3), (n, 2) float
+        Local vertices on the surface and flattened.
+    loops : list of (m,) int
+        Boundary loops in local vertex ids, in the winding direction.
+    """
+    verts, local = np.unique(surface.faces[face_ids], return_inverse=True)
+    faces = local.reshape(-1, 3)
+    xyz = surface.vertices[verts]
+    uv = flatten(xyz, faces, method)
+    _, fe, counts = edge_table(faces)
+    return verts, faces, xyz, uv, boundary_loops(faces, fe, counts == 1)
+
+
+def grid_lattice(uv: np.ndarray, origin: np.ndarray, h: np.ndarray, margin: float) -> tuple[int, int, np.ndarray]:
+    """Grid vertices ``origin + (i, j) * h`` covering ``uv`` plus ``margin`` on every side.
+
+    Returns
+    -------
+    i0, j0 : int
+        Grid index of the first row and column.
+    guv : (ni, nj, 2) float
+        Vertex (i0 + a, j0 + b) at ``guv[a, b]``.
+    """
+    lo, hi = uv.min(axis=0) - margin, uv.max(axis=0) + margin
+    i0, j0 = (int(x) for x in np.floor((lo - origin) / h))
+    ni, nj = (int(x) for x in np.ceil((hi - origin) / h) - (i0, j0) + 1)
+    gi, gj = np.meshgrid(np.arange(ni) + i0, np.arange(nj) + j0, indexing="ij")
+    return i0, j0, np.stack([origin[0] + gi * h[0], origin[1] + gj * h[1]], -1)
+
+
 def mesh_partition(
     surface: Surface,
     face_ids: np.ndarray,
@@ -242,15 +281,9 @@ def mesh_partition(
     Patch
     """
     L = cell_size
-    faces_g = surface.faces[face_ids]
-    verts_g, local = np.unique(faces_g, return_inverse=True)
-    faces_l = local.reshape(-1, 3)
-    V = surface.vertices[verts_g]
-    uv = flatten(V, faces_l, method)
+    verts_g, faces_l, V, uv, loops_l = flat_partition(surface, face_ids, method)
 
     # Boundary loops of the partition, as node sequences in winding order.
-    _, fe, counts = edge_table(faces_l)
-    loops_l = boundary_loops(faces_l, fe, counts == 1)
     loops_nodes = [loop_nodes(verts_g[lp], surface, nodes) for lp in loops_l]
     loops_nodes = [ln for ln in loops_nodes if len(ln) >= 3]
     pos = {int(g): i for i, g in enumerate(verts_g)}
@@ -292,14 +325,10 @@ def mesh_partition(
     h = _grid_spacing(nuv, segs, L) if match_spacing else np.full(2, float(L))
     origin = _grid_offset(nuv, segs, h)
 
-    lo, hi = uv_r.min(axis=0) - L, uv_r.max(axis=0) + L
-    i0 = int(np.floor((lo[0] - origin[0]) / h[0]))
-    j0 = int(np.floor((lo[1] - origin[1]) / h[1]))
-    ni = int(np.ceil((hi[0] - origin[0]) / h[0])) - i0 + 1
-    nj = int(np.ceil((hi[1] - origin[1]) / h[1])) - j0 + 1
+    i0, j0, guv = grid_lattice(uv_r, origin, h, L)
+    ni, nj = guv.shape[:2]
     gi, gj = np.meshgrid(np.arange(ni) + i0, np.arange(nj) + j0, indexing="ij")
-    gi, gj = gi.ravel(), gj.ravel()
-    guv = np.stack([origin[0] + gi * h[0], origin[1] + gj * h[1]], 1)
+    gi, gj, guv = gi.ravel(), gj.ravel(), guv.reshape(-1, 2)
     tri, bary = locate(guv, uv_r, faces_l)
     inside = tri >= 0
     poly = _polygon(nuv, seg_list)

@@ -30,10 +30,10 @@ from scipy.spatial import cKDTree
 
 from ..config import Flattening
 from ..surface.sampling import SampleKind, Samples
-from ..surface.topology import Surface, boundary_loops, edge_table
+from ..surface.topology import Surface
 from .boundary import _edge_lookup
-from .flatten import dominant_direction, flatten, rotate
-from .grid import _grid_offset, _polygon, locate
+from .flatten import dominant_direction, rotate
+from .grid import _grid_offset, _polygon, flat_partition, grid_lattice, locate
 
 INSIDE, BOUNDARY, CORNER = 0, 1, 2
 
@@ -161,23 +161,15 @@ def overlay_partition(
     PartitionGrid
     """
     L = float(cell_size)
-    faces_g = surface.faces[face_ids]
-    verts_g, local = np.unique(faces_g, return_inverse=True)
-    faces_l = local.reshape(-1, 3)
-    V = surface.vertices[verts_g]
-    uv = flatten(V, faces_l, method)
-    _, fe, counts = edge_table(faces_l)
-    loops = [lp for lp in boundary_loops(faces_l, fe, counts == 1) if len(lp) >= 3]
+    verts_g, faces_l, V, uv, loops = flat_partition(surface, face_ids, method)
+    loops = [lp for lp in loops if len(lp) >= 3]
     segs = np.concatenate([np.stack([lp, np.roll(lp, -1)], 1) for lp in loops])
 
     # Orientation control (§5.3.2): grid axes and lines follow the boundary.
     uv = rotate(uv, dominant_direction(uv, segs))
     origin = _grid_offset(uv, segs, np.full(2, L))
-    lo, hi = uv.min(axis=0) - L, uv.max(axis=0) + L
-    i0, j0 = np.floor((lo - origin) / L).astype(int)
-    ni, nj = (np.ceil((hi - origin) / L).astype(int) - (i0, j0)) + 1
-    gi, gj = np.meshgrid(np.arange(ni), np.arange(nj), indexing="ij")
-    guv = np.stack([origin[0] + (gi + i0) * L, origin[1] + (gj + j0) * L], -1)  # (ni, nj, 2)
+    i0, j0, guv = grid_lattice(uv, origin, np.full(2, L), L)
+    ni, nj = guv.shape[:2]
 
     ids = np.full((ni, nj), -1, dtype=np.int64)  # matched sample per location
     rank = np.full((ni, nj), -1, dtype=np.int64)
