@@ -119,8 +119,11 @@ def build_surface_mesh(
     nodes = boundary_nodes(surface, parts.labels, L)
     # Grid spacing matched to the boundary nodes is exact on developable partitions and can
     # stretch cells on doubly curved ones: build both and keep the better mesh.
-    meshes = [_shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, m) for m in (True, False)]
-    return min(meshes, key=lambda mesh: mesh_score(mesh, L))
+    matched = _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, True)
+    if all(p.spacing is None or np.all(p.spacing == L) for p in matched.patches):
+        return matched  # no boundary changed the spacing: the square grid is the same mesh
+    square = _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, False)
+    return min((matched, square), key=lambda mesh: mesh_score(mesh, L))
 
 
 def mesh_score(mesh: SurfaceMesh, L: float) -> float:

@@ -43,6 +43,10 @@ class Patch:
         The flattened partition (for figures).
     grid_uv : (g, 2) float
         Grid vertices that were kept (for figures).
+    node_uv : (b, 2) float
+        Boundary nodes in the flat frame (for figures).
+    spacing : (2,) float or None
+        Grid spacing along u and v.
     """
 
     new_points: np.ndarray
@@ -53,6 +57,7 @@ class Patch:
     uv_faces: np.ndarray
     grid_uv: np.ndarray
     node_uv: np.ndarray
+    spacing: np.ndarray | None = None
 
 
 def locate(points: np.ndarray, uv: np.ndarray, faces: np.ndarray, eps: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
@@ -411,4 +416,5 @@ def mesh_partition(
         uv_faces=faces_l,
         grid_uv=guv[gflat],
         node_uv=nuv,
+        spacing=h,
     )
