@@ -60,6 +60,16 @@ class BoundaryNodes:
     edge_nodes: dict[int, list[tuple[float, int]]]
 
 
+def on_surface_edge(surface: Surface, kind: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """(n,) bool: points on a surface vertex or edge (``kind``, ``ref`` as in Samples) that lie on the surface's own boundary."""
+    on_v = np.zeros(len(surface.vertices), dtype=bool)
+    on_v[surface.edges[surface.boundary_edges].ravel()] = True
+    out = np.zeros(len(kind), dtype=bool)
+    out[kind == SampleKind.VERTEX] = on_v[ref[kind == SampleKind.VERTEX]]
+    out[kind == SampleKind.EDGE] = surface.boundary_edges[ref[kind == SampleKind.EDGE]]
+    return out
+
+
 def partition_edges(surface: Surface, labels: np.ndarray) -> np.ndarray:
     """(e,) bool: edges on the surface boundary or between two partitions."""
     ef = surface.edge_faces
@@ -272,15 +282,9 @@ def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corne
     for lst in edge_nodes.values():
         lst.sort()
 
-    on_surface_vertex = np.zeros(len(v), dtype=bool)
-    on_surface_vertex[E[surface.boundary_edges].ravel()] = True
     kind_a = np.array(kind, dtype=np.int8)
     ref_a = np.array(ref, dtype=np.int64)
-    on_edge = np.where(
-        kind_a == SampleKind.VERTEX,
-        on_surface_vertex[np.where(kind_a == SampleKind.VERTEX, ref_a, 0)],
-        surface.boundary_edges[np.where(kind_a == SampleKind.EDGE, ref_a, 0)],
-    )
+    on_edge = on_surface_edge(surface, kind_a, ref_a)
     return BoundaryNodes(
         points=np.array(points).reshape(-1, 3),
         kind=kind_a,

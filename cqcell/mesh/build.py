@@ -12,9 +12,9 @@ from ..config import BoundaryMatching, Flattening
 from ..errors import MeshError
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
-from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, partition_edges
+from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, on_surface_edge, partition_edges
 from .grid import Patch, mesh_partition
-from .matching import BoundaryLines, match_boundaries, on_surface_edge, zip_cracks
+from .matching import BoundaryLines, match_boundaries, zip_cracks
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
 from .quality import conformity, newell_normals, quad_skew_aspect, side_lengths
@@ -268,7 +268,7 @@ def _thesis_elements(surface: Surface, samples: Samples, parts: Partitions, L: f
         np.array(tpart, dtype=np.int64),
         rank,
         chains_of,
-        on_surface_edge(surface, samples, ids),
+        on_surface_edge(surface, samples.kind[ids], samples.ref[ids]),
         patches,
         counts,
     )

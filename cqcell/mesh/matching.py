@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..surface.sampling import SampleKind, Samples
+from ..surface.sampling import Samples
 from ..surface.topology import Surface
 from .overlay import SampleIndex
 
@@ -162,17 +162,6 @@ def match_boundaries(
                 if key[1] != new:
                     mapping[key] = new
     return mapping, counts
-
-
-def on_surface_edge(surface: Surface, samples: Samples, ids: np.ndarray) -> np.ndarray:
-    """(n,) bool: samples ``ids`` lie on the surface's own boundary."""
-    on_v = np.zeros(len(surface.vertices), dtype=bool)
-    on_v[surface.edges[surface.boundary_edges].ravel()] = True
-    kind, ref = samples.kind[ids], samples.ref[ids]
-    out = np.zeros(len(ids), dtype=bool)
-    out[kind == SampleKind.VERTEX] = on_v[ref[kind == SampleKind.VERTEX]]
-    out[kind == SampleKind.EDGE] = surface.boundary_edges[ref[kind == SampleKind.EDGE]]
-    return out
 
 
 def zip_cracks(
