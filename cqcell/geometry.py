@@ -17,6 +17,13 @@ def gather(points: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.take(points, np.ascontiguousarray(index), axis=0)
 
 
+def faces_touching(faces: np.ndarray, verts: np.ndarray, n: int) -> np.ndarray:
+    """(f,) bool: faces (f, k) with a corner among ``verts`` of ``n`` vertices (a mask lookup; ``np.isin`` sorts)."""
+    mask = np.zeros(n, dtype=bool)
+    mask[verts] = True
+    return np.take(mask, faces).any(axis=1)
+
+
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(k, 3) float: row-wise cross product of (k, 3) arrays; about twice as fast as ``np.cross`` at this shape."""
     out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
@@ -143,9 +150,7 @@ def flip_flat_corners(
         if len(bad) == 0:
             break
         # Every triangle a flip could meet touches a flat triangle's corner: index just those.
-        mask = np.zeros(len(points), dtype=bool)
-        mask[tris[bad]] = True
-        near = np.flatnonzero(np.take(mask, tris).any(axis=1))
+        near = np.flatnonzero(faces_touching(tris, tris[bad], len(points)))
         owner: dict[tuple[int, int], int] = {}
         edges: set[tuple[int, int]] = set()
         for i, t in zip(near.tolist(), tris[near].tolist()):

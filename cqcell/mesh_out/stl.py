@@ -23,7 +23,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import ExportError
-from ..geometry import cross_rows, flip_flat_corners, gather, row_norms
+from ..geometry import cross_rows, faces_touching, flip_flat_corners, gather, row_norms
 from ..truss.hubs import HubLayout
 from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames
 from .three_mf import write_3mf
@@ -178,9 +178,9 @@ def collapse_short_edges(
         short = e
         vf: dict[int, set[int]] = {}
         touched = set(short.ravel().tolist())
-        near = np.flatnonzero(_touches(f, np.fromiter(touched, dtype=np.int64), len(v)))
+        near = np.flatnonzero(faces_touching(f, np.fromiter(touched, dtype=np.int64), len(v)))
         ring = np.unique(f[near])
-        for g in np.flatnonzero(_touches(f, ring, len(v))).tolist():
+        for g in np.flatnonzero(faces_touching(f, ring, len(v))).tolist():
             for x in f[g].tolist():
                 vf.setdefault(x, set()).add(g)
         alive = np.ones(len(f), dtype=bool)
@@ -211,18 +211,11 @@ def collapse_short_edges(
         total += done
         if done == 0:
             break
-        cand = np.flatnonzero(_touches(f, np.asarray(moved, dtype=np.int64), len(v)))
+        cand = np.flatnonzero(faces_touching(f, np.asarray(moved, dtype=np.int64), len(v)))
     used = np.flatnonzero(np.bincount(f.ravel(), minlength=len(v)))
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return v[used], remap[f], total, region
-
-
-def _touches(faces: np.ndarray, verts: np.ndarray, n: int) -> np.ndarray:
-    """(f,) bool: faces with a corner among ``verts`` (a mask lookup; ``np.isin`` sorts)."""
-    mask = np.zeros(n, dtype=bool)
-    mask[verts] = True
-    return np.take(mask, faces).any(axis=1)
 
 
 def flip_caps(
