@@ -27,7 +27,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..geometry import cross_rows, row_norms
-from ..truss.hubs import HubLayout
+from ..truss.hubs import HubLayout, clean_nodes, end_rings
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +103,6 @@ def stitched_lattice(
         ``clean_nodes``, ``union_hubs``, and ``first_union_face``: faces from
         there on come from boolean unions (the others have no needles).
     """
-    m = len(struts)
     n = segments
     k = polygon_scale(n)
     p, q = nodes[struts[:, 0]], nodes[struts[:, 1]]
@@ -117,17 +116,8 @@ def stitched_lattice(
 
     # Ring of each strut end on its sphere: axial distance t from the node with rho(t)^2 + t^2 = Rs^2.
     Rs = ks * layout.R
-    r0, r1 = k * radii_ends[:, 0], k * radii_ends[:, 1]
-    t_end = np.zeros((m, 2))
-    rho_end = np.zeros((m, 2))
-    for e, (a, b, Rn) in enumerate(((r0, r1, Rs[struts[:, 0]]), (r1, r0, Rs[struts[:, 1]]))):
-        slope = (b - a) / h
-        qa, qb, qc = 1 + slope**2, 2 * a * slope, a**2 - Rn**2
-        disc = np.maximum(qb**2 - 4 * qa * qc, 0.0)
-        t_end[:, e] = (-qb + np.sqrt(disc)) / (2 * qa)
-        rho_end[:, e] = a + slope * t_end[:, e]
-
-    clean = _clean_nodes(nodes, struts, layout, with_nodes, u, Rs, t_end, rho_end, gap)
+    t_end, rho_end = end_rings(struts, k * radii_ends, Rs, h)
+    clean = clean_nodes(len(nodes), struts, layout.labels, h, u, t_end, rho_end, 0.02 * gap) if with_nodes else np.zeros(len(nodes), bool)
     split = layout.split(struts)
     for _ in range(3):
         try:
@@ -140,36 +130,6 @@ def stitched_lattice(
 class _NodeFailed(Exception):
     def __init__(self, nodes: list[int]) -> None:
         self.nodes = nodes
-
-
-def _clean_nodes(nodes, struts, layout, with_nodes, u, Rs, t_end, rho_end, gap) -> np.ndarray:
-    """(n,) bool: nodes built as a hull; alone in their hub, with disjoint strut holes well apart."""
-    nn = len(nodes)
-    clean = np.zeros(nn, dtype=bool)
-    if not with_nodes:
-        return clean
-    used = np.unique(struts)
-    sizes = np.bincount(layout.labels, minlength=nn)
-    clean[used] = sizes[layout.labels[used]] == 1
-    # Free length must leave room for both rings.
-    bad_len = t_end.sum(axis=1) > 0.98 * layout.length
-    clean[struts[bad_len].ravel()] = False
-    ends = np.concatenate([struts[:, 0], struts[:, 1]])
-    dirs = np.concatenate([u, -u])
-    alpha = np.concatenate([np.arctan2(rho_end[:, 0], t_end[:, 0]), np.arctan2(rho_end[:, 1], t_end[:, 1])])
-    order = np.argsort(ends, kind="stable")
-    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
-    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
-    for s, e in zip(bounds[:-1], bounds[1:]):
-        v = ends[s]
-        if not clean[v] or e - s < 2:
-            continue
-        sep = np.arccos(np.clip(dirs[s:e] @ dirs[s:e].T, -1, 1))
-        need = alpha[s:e, None] + alpha[None, s:e] + 0.02 * gap
-        np.fill_diagonal(sep, np.inf)
-        if (sep < need).any():
-            clean[v] = False
-    return clean
 
 
 def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n):

@@ -108,3 +108,81 @@ def _groups(nodes, struts, R, free, min_free) -> np.ndarray:
     g = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, labels = connected_components(g, directed=False)
     return labels
+
+
+def end_rings(struts: np.ndarray, radii_ends: np.ndarray, R: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each strut's surface meets its end spheres.
+
+    A strut's axis passes through its nodes, so its cylinder (or cone) meets
+    a node sphere in one circle: at axial distance ``t`` from the node, with
+    radius ``rho`` and ``rho(t)^2 + t^2 = R^2``.
+
+    Parameters
+    ----------
+    struts : (m, 2) int
+    radii_ends : (m, 2) float
+        Strut radius at each end.
+    R : (n,) float
+        Sphere radius per node.
+    length : (m,) float
+
+    Returns
+    -------
+    t, rho : (m, 2) float
+        Axial distance from the node and circle radius, at each end.
+    """
+    t = np.zeros((len(struts), 2))
+    rho = np.zeros((len(struts), 2))
+    for e, (a, b) in enumerate(((radii_ends[:, 0], radii_ends[:, 1]), (radii_ends[:, 1], radii_ends[:, 0]))):
+        Rn = R[struts[:, e]]
+        slope = (b - a) / length
+        qa, qb, qc = 1 + slope**2, 2 * a * slope, a**2 - Rn**2
+        t[:, e] = (-qb + np.sqrt(np.maximum(qb**2 - 4 * qa * qc, 0.0))) / (2 * qa)
+        rho[:, e] = a + slope * t[:, e]
+    return t, rho
+
+
+def clean_nodes(
+    n: int, struts: np.ndarray, labels: np.ndarray, length: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, margin: float
+) -> np.ndarray:
+    """(n,) bool: nodes whose union with their struts needs no boolean.
+
+    Such a node is alone in its hub, its strut holes on the sphere are
+    disjoint with at least ``margin`` (radians) between them, and each of
+    its struts is long enough to leave room for both end circles. Its
+    surface is then the sphere with one circular hole per strut.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    struts : (m, 2) int
+    labels : (n,) int
+        Hub of each node.
+    length : (m,) float
+    u : (m, 3) float
+        Unit strut directions, first node to second.
+    t, rho : (m, 2) float
+        End circles, from :func:`end_rings`.
+    margin : float
+    """
+    clean = np.zeros(n, dtype=bool)
+    used = np.unique(struts)
+    sizes = np.bincount(labels, minlength=n)
+    clean[used] = sizes[labels[used]] == 1
+    clean[struts[t.sum(axis=1) > 0.98 * length].ravel()] = False
+    ends = np.concatenate([struts[:, 0], struts[:, 1]])
+    dirs = np.concatenate([u, -u])
+    alpha = np.concatenate([np.arctan2(rho[:, 0], t[:, 0]), np.arctan2(rho[:, 1], t[:, 1])])
+    order = np.argsort(ends, kind="stable")
+    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
+    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        v = ends[s]
+        if not clean[v] or e - s < 2:
+            continue
+        sep = np.arccos(np.clip(dirs[s:e] @ dirs[s:e].T, -1, 1))
+        np.fill_diagonal(sep, np.inf)
+        if (sep < alpha[s:e, None] + alpha[None, s:e] + margin).any():
+            clean[v] = False
+    return clean
