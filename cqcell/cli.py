@@ -222,7 +222,7 @@ class _Formatter(logging.Formatter):
 
 
 def _progress():
-    """A tqdm bar for the B-rep hubs on a terminal; silent otherwise."""
+    """A tqdm bar for the B-rep nodes and hubs on a terminal; silent otherwise."""
     if not sys.stderr.isatty():
         return None
     from tqdm import tqdm
@@ -231,7 +231,7 @@ def _progress():
 
     def update(done: int, total: int) -> None:
         if bar["b"] is None:
-            bar["b"] = tqdm(total=total, unit="hub", desc="B-rep hubs", file=sys.stderr)
+            bar["b"] = tqdm(total=total, unit="node", desc="B-rep nodes", file=sys.stderr)
         bar["b"].n = done
         bar["b"].refresh()
         if done >= total:

@@ -289,6 +289,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
         report["brep"] = {
             "volume": fused.volume,
             "hubs": fused.hubs,
+            "direct_nodes": fused.direct_nodes,
             "seconds_hubs": fused.seconds_hubs,
             "seconds_glue": fused.seconds_glue,
             "glue_mode": fused.glue_mode,

@@ -7,15 +7,19 @@ hundred struts. The overlaps are only at nodes, so the work is made local:
 1. Each node gets a sphere large enough to contain the region where its
    struts overlap each other (R >= r / sin(theta_min / 2), capped at
    ``max_node_scale`` r), so its struts meet the sphere in exact circles.
-2. Each strut is cut at the middle of its free length. A node's *hub* is its
-   sphere fused with the half-struts that start there: a small boolean with
-   a handful of analytic intersections, checked for validity on its own.
-   Hubs are built in worker processes on every core.
-3. Hubs touch each other only at the coincident discs where struts were cut,
-   so they are joined by one fuse in glue mode (BOPAlgo_GlueFull), which
-   skips face-face intersection; the result is checked again.
+2. Where a node's strut holes are disjoint (most nodes), no boolean is
+   needed: the sphere with its holes and the struts' side faces are built
+   face by face, sharing their circle edges (:mod:`cqcell.cad.direct`).
+3. Every other node gets a *hub*: its sphere fused with the half-struts that
+   start there, each strut cut at the middle of its free length. That is a
+   small boolean, checked for validity on its own. Hubs are built in worker
+   processes on every core while the direct part is built here.
+4. The pieces touch only at the coincident discs where struts were cut, so
+   they are joined by one fuse in glue mode (BOPAlgo_GlueFull), which skips
+   face-face intersection; the result is checked again.
 
-Nodes whose spheres would overlap (short struts) share one hub.
+Nodes whose spheres would overlap (short struts) share one hub. If the
+directly built part does not fuse, every node is built as a hub instead.
 """
 
 from __future__ import annotations
@@ -39,7 +43,8 @@ from OCP.TopoDS import TopoDS, TopoDS_Shape
 from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
-from ..truss.hubs import HubLayout, hub_layout
+from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
+from .direct import direct_solids
 from .solids import compound, count, is_valid, node_solid, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
@@ -53,6 +58,7 @@ class FuseResult:
     seconds_glue: float
     hubs: int
     glue_mode: str
+    direct_nodes: int = 0
 
 
 _PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
@@ -158,6 +164,7 @@ def fuse_lattice(
     workers: int | None = None,
     progress=None,
     layout: HubLayout | None = None,
+    direct: bool = True,
 ) -> FuseResult:
     """Build and fuse the lattice into one valid solid.
 
@@ -174,44 +181,103 @@ def fuse_lattice(
     workers : int or None
         Worker processes; all cores when None.
     progress : callable or None
-        Called as ``progress(done, total)`` while hubs are built.
+        Called as ``progress(done, total)`` while nodes and hubs are built.
     layout : HubLayout or None
         Spheres and cut points, when the caller already has them (the mesh
         engine uses the same).
+    direct : bool
+        Build clean nodes face by face (:mod:`cqcell.cad.direct`) and only
+        the other hubs by boolean. False builds every hub by boolean.
 
     Returns
     -------
     FuseResult
     """
-    used = np.unique(struts)
     lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
+    clean = np.zeros(len(nodes), dtype=bool)
+    if direct and with_nodes:
+        u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
+        t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
+        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
+    try:
+        result = _fuse(nodes, struts, radii_ends, with_nodes, lay, clean, workers, progress)
+    except CadError as exc:
+        if not clean.any():
+            raise
+        log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
+        result = _fuse(nodes, struts, radii_ends, with_nodes, lay, np.zeros_like(clean), workers, progress)
+    return result
+
+
+_HOLE_MARGIN = 0.02  # radians kept between strut holes on a directly built sphere
+
+
+def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray) -> list:
+    """One job per hub that has a node not built directly: its spheres and the half-struts that leave it."""
     R, A, B, M, rA, rB, rM, labels = lay.R, lay.A, lay.B, lay.M, lay.r_A, lay.r_B, lay.r_M, lay.labels
-    # Jobs: one per hub group, with its spheres and the half-struts that leave it.
     groups: dict[int, tuple[list, list]] = {}
-    for v in used.tolist():
+    for v in np.unique(struts).tolist():
+        if clean[v]:
+            continue
         sp, _ = groups.setdefault(int(labels[v]), ([], []))
         if with_nodes:
             sp.append((nodes[v], float(R[v])))
     for k, (a, b) in enumerate(struts.tolist()):
         la, lb = int(labels[a]), int(labels[b])
         if la == lb:
-            # Inside one hub: the whole strut belongs to it.
-            groups[la][1].append((nodes[a], nodes[b], float(radii_ends[k, 0]), float(radii_ends[k, 1])))
+            if la in groups:  # inside one hub: the whole strut belongs to it
+                groups[la][1].append((nodes[a], nodes[b], float(radii_ends[k, 0]), float(radii_ends[k, 1])))
             continue
-        groups[la][1].append((M[k], A[k], float(rM[k]), float(rA[k])))
-        groups[lb][1].append((M[k], B[k], float(rM[k]), float(rB[k])))
-    jobs = [groups[k] for k in sorted(groups)]
-    fuzzy = 1e-6 * float(np.median(lay.length))
+        if la in groups:
+            groups[la][1].append((M[k], A[k], float(rM[k]), float(rA[k])))
+        if lb in groups:
+            groups[lb][1].append((M[k], B[k], float(rM[k]), float(rB[k])))
+    return [groups[k] for k in sorted(groups)]
 
+
+def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, workers, progress) -> FuseResult:
+    fuzzy = 1e-6 * float(np.median(lay.length))
     t0 = time.perf_counter()
-    hubs = _run_hubs(jobs, fuzzy, workers, progress)
+    direct_part: list[TopoDS_Shape] = []
+    for _ in range(3):
+        jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean)
+        total = len(jobs) + int(np.count_nonzero(clean))
+        pool = _HubPool(jobs, fuzzy, workers)
+        try:
+            done_direct = 0
+            if clean.any():
+                t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
+
+                def tick(k):
+                    nonlocal done_direct
+                    done_direct = k
+                    if progress:
+                        progress(done_direct + pool.done(), total)
+
+                part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, lay.r_M, t, rho, clean, tick)
+                if part.failed:
+                    log.info("%d node(s) rejected face by face; building them by boolean", len(part.failed))
+                    clean[part.failed] = False
+                    pool.stop()
+                    continue
+                direct_part = part.solids
+            hubs = pool.wait(lambda d: progress(done_direct + d, total) if progress else None)
+        except BaseException:
+            pool.stop()
+            raise
+        break
+    else:
+        raise CadError("nodes kept failing to build face by face")
+    shapes = direct_part + hubs
     t1 = time.perf_counter()
-    if len(hubs) == 1:
-        shape, mode = hubs[0], "none"
+    if len(shapes) == 1:
+        shape, mode = shapes[0], "none"
+        if count(shape, TopAbs_SOLID) != 1 or not is_valid(shape, parallel=True):
+            raise CadError("the lattice built face by face is not a valid solid")
     else:
         shape, mode = None, ""
         for glue, name in ((BOPAlgo_GlueFull, "full"), (BOPAlgo_GlueShift, "shift"), (None, "off")):
-            candidate = _try_fuse(hubs, 0.0, glue)
+            candidate = _try_fuse(shapes, 0.0, glue)
             if candidate is None:
                 log.warning("glue mode %s: the OCCT fuse reported an error; trying the next mode", name)
                 continue
@@ -224,66 +290,92 @@ def fuse_lattice(
         if shape is None:
             raise CadError("the node hubs did not fuse into one valid solid in any glue mode")
     t2 = time.perf_counter()
-    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode)
+    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, int(np.count_nonzero(clean)))
 
 
-def _run_hubs(jobs, fuzzy, workers, progress) -> list[TopoDS_Shape]:
-    """Build hubs here for small jobs, else in clean worker subprocesses.
+class _HubPool:
+    """Hubs built by boolean, here for small jobs, else in clean worker subprocesses started at once.
 
     Workers are fresh interpreters (``python -m cqcell.cad.hubworker``): a
     forked child would inherit the thread pools of the mesh engine and OCCT
     and can deadlock, and ``spawn`` re-imports the caller's ``__main__``
-    (stdin scripts, CQ-editor).
+    (stdin scripts, CQ-editor). There is one long-lived worker per core:
+    starting an interpreter with OCCT costs about 2 s. Each appends a byte
+    per hub to a tick file for the progress bar. The caller builds the
+    direct part meanwhile.
     """
-    workers = workers or os.cpu_count() or 1
-    total = len(jobs)
-    if workers <= 1 or total < 64:
-        out = []
-        for i, (sp, st) in enumerate(jobs):
-            out.append(_build_hub(sp, st, fuzzy))
-            if progress:
-                progress(i + 1, total)
-        return out
-    # One long-lived worker per core: starting an interpreter with OCCT costs
-    # about 2 s, so workers are not restarted per chunk. Each appends a byte
-    # per hub to a tick file for the progress bar.
-    n_chunks = min(total, workers)
-    chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
-    hubs: list[TopoDS_Shape] = []
-    with tempfile.TemporaryDirectory(prefix="cqcell-hubs-") as tmp:
-        running: dict[int, subprocess.Popen] = {}
-        ticks = dict.fromkeys(range(n_chunks), 0)
-        try:
-            for i in range(n_chunks):
-                job = os.path.join(tmp, f"job{i}.pkl")
-                with open(job, "wb") as fh:
-                    pickle.dump((chunks[i], fuzzy), fh, protocol=pickle.HIGHEST_PROTOCOL)
-                running[i] = subprocess.Popen(
-                    [sys.executable, "-m", "cqcell.cad.hubworker", job, os.path.join(tmp, f"hubs{i}.bin"), os.path.join(tmp, f"ticks{i}")],
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.PIPE,
-                )
-            while running:
-                time.sleep(0.1)
-                for i, proc in list(running.items()):
-                    tick_file = os.path.join(tmp, f"ticks{i}")
-                    ticks[i] = os.path.getsize(tick_file) if os.path.exists(tick_file) else 0
-                    if proc.poll() is None:
-                        continue
-                    del running[i]
-                    err = proc.stderr.read().decode(errors="replace").strip().splitlines()
-                    if proc.returncode != 0:
-                        raise CadError(err[-1] if err else f"a hub worker failed (status {proc.returncode})")
-                    ticks[i] = len(chunks[i])
+
+    def __init__(self, jobs, fuzzy: float, workers: int | None) -> None:
+        self.jobs, self.fuzzy = jobs, fuzzy
+        workers = workers or os.cpu_count() or 1
+        self.running: dict[int, subprocess.Popen] = {}
+        self.tmp = None
+        self.chunks: list = []
+        if workers <= 1 or len(jobs) < 64:
+            return
+        n_chunks = min(len(jobs), workers)
+        self.chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
+        self.tmp = tempfile.TemporaryDirectory(prefix="cqcell-hubs-")
+        for i, chunk in enumerate(self.chunks):
+            job = self._path(f"job{i}.pkl")
+            with open(job, "wb") as fh:
+                pickle.dump((chunk, fuzzy), fh, protocol=pickle.HIGHEST_PROTOCOL)
+            self.running[i] = subprocess.Popen(
+                [sys.executable, "-m", "cqcell.cad.hubworker", job, self._path(f"hubs{i}.bin"), self._path(f"ticks{i}")],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+            )
+
+    def _path(self, name: str) -> str:
+        return os.path.join(self.tmp.name, name)
+
+    def done(self) -> int:
+        """Hubs finished so far in the workers."""
+        if self.tmp is None:
+            return 0
+        n = 0
+        for i, chunk in enumerate(self.chunks):
+            if i not in self.running:
+                n += len(chunk)
+            elif os.path.exists(self._path(f"ticks{i}")):
+                n += os.path.getsize(self._path(f"ticks{i}"))
+        return n
+
+    def wait(self, progress=None) -> list[TopoDS_Shape]:
+        """All hubs; ``progress(done)`` while waiting."""
+        if self.tmp is None:
+            out = []
+            for i, (sp, st) in enumerate(self.jobs):
+                out.append(_build_hub(sp, st, self.fuzzy))
                 if progress:
-                    progress(sum(ticks.values()), total)
-        except BaseException:
-            for proc in running.values():
-                proc.kill()
-                proc.wait()
-            raise
-        for i in range(n_chunks):
+                    progress(i + 1)
+            return out
+        while self.running:
+            time.sleep(0.1)
+            for i, proc in list(self.running.items()):
+                if proc.poll() is None:
+                    continue
+                del self.running[i]
+                err = proc.stderr.read().decode(errors="replace").strip().splitlines()
+                if proc.returncode != 0:
+                    self.stop()
+                    raise CadError(err[-1] if err else f"a hub worker failed (status {proc.returncode})")
+            if progress:
+                progress(self.done())
+        hubs: list[TopoDS_Shape] = []
+        for i in range(len(self.chunks)):
             shape = TopoDS_Shape()
-            BinTools.Read_s(shape, os.path.join(tmp, f"hubs{i}.bin"))
+            BinTools.Read_s(shape, self._path(f"hubs{i}.bin"))
             hubs.extend(_solids(shape))
-    return hubs
+        self.stop()
+        return hubs
+
+    def stop(self) -> None:
+        """Kill any running worker and remove the job files."""
+        for proc in self.running.values():
+            proc.kill()
+            proc.wait()
+        self.running.clear()
+        if self.tmp is not None:
+            self.tmp.cleanup()
+            self.tmp = None

@@ -1,0 +1,234 @@
+"""The clean part of the lattice as B-rep faces that share their edges, with no boolean.
+
+A strut's axis passes through its nodes' centres, so its cylinder (a cone
+when graded) meets each node sphere in one exact circle. Around a *clean*
+node (:func:`cqcell.truss.hubs.clean_nodes`: alone in its hub, strut holes
+disjoint) the union of the sphere and its struts therefore has a known
+boundary: the sphere with one circular hole per strut, and each strut's side
+face from circle to circle. Those faces are made on their analytic surfaces,
+and each circle is one edge that the sphere and the strut both use, so the
+shell closes by construction. Only each circle's curve in the sphere's
+(u, v) parameters has to be computed, by projection.
+
+A strut from a clean node to a hub that still needs a boolean ends in a disc
+at the strut's cut point; the hub ends in the same disc, and glue joins the
+two. Each connected piece of the clean part becomes one solid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from OCP.BRep import BRep_Builder, BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Curve
+from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeWire
+from OCP.BRepCheck import BRepCheck_Analyzer
+from OCP.BRepLib import BRepLib
+from OCP.Geom import Geom_ConicalSurface, Geom_CylindricalSurface, Geom_SphericalSurface
+from OCP.GeomProjLib import GeomProjLib
+from OCP.gp import gp_Ax3, gp_Dir, gp_Pln, gp_Pnt
+from OCP.TopAbs import TopAbs_EDGE
+from OCP.TopExp import TopExp, TopExp_Explorer
+from OCP.TopLoc import TopLoc_Location
+from OCP.TopoDS import TopoDS, TopoDS_Edge, TopoDS_Face, TopoDS_Shell, TopoDS_Solid
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .solids import sphere_frame
+
+_TOL = 1e-7  # OCCT's confusion tolerance: edges start there and SameParameter raises it as needed
+_BUILDER = BRep_Builder()
+
+
+def _pnt(v) -> gp_Pnt:
+    return gp_Pnt(float(v[0]), float(v[1]), float(v[2]))
+
+
+def _dir(v) -> gp_Dir:
+    return gp_Dir(float(v[0]), float(v[1]), float(v[2]))
+
+
+def seam_clearance(dirs: np.ndarray, axis: np.ndarray, seam: np.ndarray) -> np.ndarray:
+    """(k,) float: angle from each hole centre to the sphere's nearest pole or seam.
+
+    Parameters
+    ----------
+    dirs : (k, 3) float
+        Unit directions of the struts leaving the node.
+    axis, seam : (3,) float
+        Pole axis and the direction in which the seam meridian runs.
+    """
+    pole = np.arccos(np.clip(np.abs(dirs @ axis), 0.0, 1.0))
+    side = np.cross(axis, seam)
+    to_seam = np.where(dirs @ seam > 0, np.arcsin(np.clip(np.abs(dirs @ side), 0.0, 1.0)), np.inf)
+    return np.minimum(pole, to_seam)
+
+
+def _tube(origin, axis, r0: float, slope: float, t0: float, t1: float) -> tuple[TopoDS_Face, TopoDS_Edge, TopoDS_Edge]:
+    """Side face of a strut between axial distances ``t0 < t1`` from ``origin``.
+
+    The radius is ``r0 + slope * t``; a cone when ``slope`` is not zero.
+    Returns the face and its two circle edges (at ``t0``, at ``t1``) as the
+    face uses them.
+    """
+    ax = gp_Ax3(_pnt(origin), _dir(axis))
+    if abs(slope) < 1e-12:
+        surf, scale = Geom_CylindricalSurface(ax, r0), 1.0
+    else:
+        ang = float(np.arctan(slope))
+        surf, scale = Geom_ConicalSurface(ax, ang, r0), 1.0 / np.cos(ang)  # v runs along the slant
+    face = BRepBuilderAPI_MakeFace(surf, 0.0, 2 * np.pi, t0 * scale, t1 * scale, _TOL).Face()
+    lo = hi = None
+    exp = TopExp_Explorer(face, TopAbs_EDGE)
+    o = np.asarray(origin, float)
+    while exp.More():
+        e = TopoDS.Edge_s(exp.Current())
+        exp.Next()
+        if BRep_Tool.IsClosed_s(e, face):
+            continue  # the seam
+        p = BRep_Tool.Pnt_s(TopExp.FirstVertex_s(e))
+        t = (np.array([p.X(), p.Y(), p.Z()]) - o) @ axis
+        if abs(t - t0) < abs(t - t1):
+            lo = e
+        else:
+            hi = e
+    return face, lo, hi
+
+
+def _disc(edge: TopoDS_Edge, centre, normal) -> TopoDS_Face:
+    """Planar disc bounded by a tube's circle ``edge`` (as the tube uses it), facing ``normal``."""
+    wire = BRepBuilderAPI_MakeWire(TopoDS.Edge_s(edge.Reversed())).Wire()
+    return BRepBuilderAPI_MakeFace(gp_Pln(_pnt(centre), _dir(normal)), wire, True).Face()
+
+
+def _sphere(centre, R: float, frame, holes: list[TopoDS_Edge]) -> TopoDS_Face | None:
+    """Sphere face with one hole per circle edge (as the tubes use them); None if OCCT finds it invalid."""
+    axis, seam = frame
+    surf = Geom_SphericalSurface(gp_Ax3(_pnt(centre), _dir(axis), _dir(seam)), float(R))
+    face = BRepBuilderAPI_MakeFace(surf, _TOL).Face()
+    loc = TopLoc_Location()
+    for e in holes:
+        ad = BRepAdaptor_Curve(e)
+        c2 = GeomProjLib.Curve2d_s(BRep_Tool.Curve_s(e, 0.0, 0.0), ad.FirstParameter(), ad.LastParameter(), surf)
+        if c2 is None:
+            return None
+        _BUILDER.UpdateEdge(e, c2, surf, loc, _TOL)
+        # The projection is an approximation: measure its deviation into the edge tolerance.
+        _BUILDER.SameParameter(e, False)
+        BRepLib.SameParameter_s(e, _TOL, False)
+        if BRep_Tool.Tolerance_s(e) > 1e-4 * R:  # a gross misfit only: tolerances are absolute
+            return None
+        _BUILDER.Add(face, BRepBuilderAPI_MakeWire(TopoDS.Edge_s(e.Reversed())).Wire())
+    if not BRepCheck_Analyzer(face, True).IsValid():
+        return None
+    return face
+
+
+@dataclass
+class DirectPart:
+    """Solids of the clean part, and the nodes that turned out not to be buildable this way."""
+
+    solids: list[TopoDS_Solid]
+    failed: list[int]
+    faces: int
+
+
+def direct_solids(
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    R: np.ndarray,
+    M: np.ndarray,
+    r_M: np.ndarray,
+    t: np.ndarray,
+    rho: np.ndarray,
+    clean: np.ndarray,
+    tick=None,
+) -> DirectPart:
+    """Build the clean part of the lattice face by face.
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    radii_ends : (m, 2) float
+    R : (n,) float
+        Sphere radius per node.
+    M : (m, 3) float
+        Cut point of each strut, where it meets a hub built by boolean.
+    r_M : (m,) float
+        Strut radius at ``M``.
+    t, rho : (m, 2) float
+        End circles (:func:`cqcell.truss.hubs.end_rings`).
+    clean : (n,) bool
+        Nodes to build here.
+    tick : callable or None
+        Called as ``tick(nodes_done)`` now and then.
+
+    Returns
+    -------
+    DirectPart
+        ``failed`` lists clean nodes whose sphere face OCCT rejected; the
+        caller builds them by boolean instead and calls again.
+    """
+    p, q = nodes[struts[:, 0]], nodes[struts[:, 1]]
+    length = np.linalg.norm(q - p, axis=1)
+    u = (q - p) / length[:, None]
+    slope = (radii_ends[:, 1] - radii_ends[:, 0]) / length
+    ca, cb = clean[struts[:, 0]], clean[struts[:, 1]]
+    touched = np.flatnonzero(ca | cb)
+    holes: dict[int, list[tuple[TopoDS_Edge, np.ndarray, float]]] = {}
+    faces_of: dict[int, list[TopoDS_Face]] = {}
+    # Struts between clean nodes join their pieces; the others end in a disc.
+    both = np.flatnonzero(ca & cb)
+    n = len(nodes)
+    graph = coo_matrix((np.ones(len(both)), (struts[both, 0], struts[both, 1])), shape=(n, n))
+    _, piece = connected_components(graph, directed=False)
+    for s in touched.tolist():
+        a, b = int(struts[s, 0]), int(struts[s, 1])
+        cut = float((M[s] - p[s]) @ u[s])
+        t0 = t[s, 0] if ca[s] else cut
+        t1 = length[s] - t[s, 1] if cb[s] else cut
+        face, lo, hi = _tube(p[s], u[s], float(radii_ends[s, 0]), float(slope[s]), float(t0), float(t1))
+        key = a if ca[s] else b
+        out = faces_of.setdefault(int(piece[key]), [])
+        out.append(face)
+        if ca[s]:
+            holes.setdefault(a, []).append((lo, u[s], float(np.arctan2(rho[s, 0], t[s, 0]))))
+        else:
+            out.append(_disc(lo, M[s], -u[s]))
+        if cb[s]:
+            holes.setdefault(b, []).append((hi, -u[s], float(np.arctan2(rho[s, 1], t[s, 1]))))
+        else:
+            out.append(_disc(hi, M[s], u[s]))
+    failed = []
+    for i, (v, hv) in enumerate(holes.items()):
+        if tick and i % 50 == 49:
+            tick(i + 1)
+        dirs = np.array([d for _, d, _ in hv])
+        alpha = np.array([a for _, _, a in hv])
+        frame = sphere_frame(dirs)
+        face = None
+        if (seam_clearance(dirs, *frame) > alpha + 0.02).all():
+            face = _sphere(nodes[v], float(R[v]), frame, [e for e, _, _ in hv])
+        if face is None:
+            failed.append(v)
+            continue
+        faces_of[int(piece[v])].append(face)
+    if tick:
+        tick(len(holes))
+    solids = []
+    nfaces = 0
+    for fs in faces_of.values():
+        shell = TopoDS_Shell()
+        _BUILDER.MakeShell(shell)
+        for f in fs:
+            _BUILDER.Add(shell, f)
+        shell.Closed(True)
+        solid = TopoDS_Solid()
+        _BUILDER.MakeSolid(solid)
+        _BUILDER.Add(solid, shell)
+        solids.append(solid)
+        nfaces += len(fs)
+    return DirectPart(solids, failed, nfaces)

@@ -1,0 +1,90 @@
+"""The clean part of the lattice built face by face: known volumes, validity, and agreement with the boolean hubs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from OCP.TopAbs import TopAbs_SOLID
+
+from cqcell.cad.direct import seam_clearance
+from cqcell.cad.fuse import fuse_lattice
+from cqcell.cad.solids import count, is_valid
+from cqcell.truss.hubs import end_rings, hub_layout
+
+from .test_cad import _graph
+
+
+def _cap(R, t):
+    """Volume of the spherical cap of a sphere of radius R beyond the plane at distance t from its centre."""
+    h = R - t
+    return np.pi * h * h * (3 * R - h) / 3
+
+
+def _star(k: int, r_centre: float, r_leaf: float):
+    """A node with ``k`` (3 or 6) axis-aligned struts of length 1, each to a leaf node."""
+    axes = np.vstack([np.eye(3), -np.eye(3)])[:k]
+    nodes = np.vstack([np.zeros(3), axes])
+    struts = np.column_stack([np.zeros(k, int), np.arange(1, k + 1)])
+    radii = np.tile([r_centre, r_leaf], (k, 1))
+    return nodes, struts, radii
+
+
+@pytest.mark.parametrize("r_leaf", [0.06, 0.09], ids=["cylinders", "cones"])
+@pytest.mark.parametrize("k", [3, 6])
+def test_star_has_the_exact_union_volume(k, r_leaf):
+    # Union of spheres and struts: every sphere whole, plus each strut's
+    # frustum between its two end circles, minus the two caps it covers.
+    # With six struts no seam path runs between the centre's holes, so the
+    # centre is a boolean hub glued to the leaves at the cut discs.
+    nodes, struts, radii = _star(k, 0.06, r_leaf)
+    res = fuse_lattice(nodes, struts, radii, workers=1)
+    if k == 3:
+        assert res.direct_nodes == 4 and res.hubs == 0 and res.glue_mode == "none"
+    else:
+        assert res.direct_nodes == 6 and res.hubs == 1 and res.glue_mode == "full"
+    assert count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
+    lay = hub_layout(nodes, struts, radii, True, 1.3)
+    t, rho = end_rings(struts, radii, lay.R, lay.length)
+    R0, R1 = lay.R[struts[:, 0]], lay.R[struts[:, 1]]
+    h = lay.length - t[:, 0] - t[:, 1]
+    frustum = np.pi / 3 * h * (rho[:, 0] ** 2 + rho[:, 0] * rho[:, 1] + rho[:, 1] ** 2)
+    exact = 4 / 3 * np.pi * np.sum(lay.R**3) + np.sum(frustum - _cap(R0, t[:, 0]) - _cap(R1, t[:, 1]))
+    assert res.volume == pytest.approx(exact, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["bcc", "thesis", "octet"])
+def test_direct_and_boolean_hubs_give_the_same_solid(name):
+    g = _graph(name, n=2)
+    a = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    b = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1, direct=False)
+    assert a.direct_nodes > 0 and b.direct_nodes == 0
+    for r in (a, b):
+        assert count(r.shape, TopAbs_SOLID) == 1 and is_valid(r.shape)
+    assert a.volume == pytest.approx(b.volume, rel=1e-5)
+
+
+def test_seam_clearance_measures_pole_and_seam_distance():
+    axis, seam = np.array([0, 0, 1.0]), np.array([1.0, 0, 0])
+    d = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [np.cos(0.3), np.sin(0.3), 0]])
+    got = seam_clearance(d, axis, seam)
+    # On a pole, on the seam, a quarter turn away, on the far meridian (only the poles count), 0.3 rad off.
+    assert got == pytest.approx([0, 0, np.pi / 2, np.pi / 2, 0.3])
+
+
+def test_a_node_rejected_face_by_face_is_built_by_boolean(monkeypatch):
+    import cqcell.cad.direct as direct
+
+    real, calls = direct._sphere, []
+
+    def reject_first(*args):
+        calls.append(1)
+        return None if len(calls) == 1 else real(*args)
+
+    monkeypatch.setattr(direct, "_sphere", reject_first)
+    g = _graph("bcc", n=2)
+    a = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    monkeypatch.setattr(direct, "_sphere", real)
+    b = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    assert a.direct_nodes == b.direct_nodes - 1 and a.hubs == b.hubs + 1
+    assert count(a.shape, TopAbs_SOLID) == 1 and is_valid(a.shape)
+    assert a.volume == pytest.approx(b.volume, rel=1e-6)
