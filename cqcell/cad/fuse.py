@@ -209,7 +209,7 @@ def fuse_lattice(
     return result
 
 
-_HOLE_MARGIN = 0.02  # radians kept between strut holes on a directly built sphere
+_HOLE_MARGIN = 0.005  # radians between strut holes on a directly built sphere; any gap is valid B-rep
 
 
 def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray) -> list:
