@@ -15,7 +15,8 @@ case runs in its own subprocess so that peak memory (``ru_maxrss`` of the case
 and its worker children) is its own:
 
 * ours: the whole ``cqcell run`` (mesh, offset, cells, graph, fused STEP with
-  re-import check, watertight STL and 3MF);
+  re-import check, watertight STL and 3MF); its JSON line also gives how
+  many nodes were built face by face and how many hubs by boolean;
 * peer: one ``BRepAlgoAPI_Fuse`` of the same cylinders and node spheres,
   parallel and with oriented boxes, up to the size at which it no longer
   finishes within the timeout;
@@ -84,6 +85,8 @@ def case_ours(target: int) -> dict:
         "cell_size": cfg.cell_size,
         "seconds": wall,
         "brep_seconds": rep["timings_s"]["brep"],
+        "boolean_hubs": rep["brep"]["hubs"],
+        "direct_nodes": rep["brep"]["direct_nodes"],
         "stl_seconds": rep["timings_s"]["stl"],
         "step_ok": rep["brep"]["step_reimport"]["ok"],
         "stl_ok": rep["stl"]["ok"],
