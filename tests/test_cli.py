@@ -271,3 +271,49 @@ def test_memory_guard_refuses_before_the_brep(tmp_path, capsys, monkeypatch, pla
     msg = _error(capsys, 2, ["run", planes_stl, *SMALL, "--cell", "bcc", "--out", tmp_path / "o"])
     assert "GB is free" in msg and "--stl-only" in msg
     assert not (tmp_path / "o").exists()
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (from /proc)."""
+    import os
+
+    out = []
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            try:
+                with open(f"/proc/{name}/stat") as fh:
+                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(name))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path):
+    # Interrupt the demo while its hub workers run: exit 130, one line on
+    # stderr and no traceback, no output file, no worker left behind.
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "demo"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cqcell", "demo", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    workers: list[int] = []
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        workers = [c for c in _children(proc.pid) if "hubworker" in open(f"/proc/{c}/cmdline").read()]
+        if workers:
+            break
+        time.sleep(0.2)
+    assert workers, "the demo never started its hub workers"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists() or not any(out.iterdir())
+    time.sleep(0.5)
+    import os
+
+    assert not [w for w in workers if os.path.exists(f"/proc/{w}") and "hubworker" in open(f"/proc/{w}/cmdline").read()]

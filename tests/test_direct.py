@@ -88,3 +88,11 @@ def test_a_node_rejected_face_by_face_is_built_by_boolean(monkeypatch):
     assert a.direct_nodes == b.direct_nodes - 1 and a.hubs == b.hubs + 1
     assert count(a.shape, TopAbs_SOLID) == 1 and is_valid(a.shape)
     assert a.volume == pytest.approx(b.volume, rel=1e-6)
+
+
+def test_progress_counts_nodes_and_hubs_up_to_the_total():
+    g = _graph("thesis", n=2)
+    calls: list[tuple[int, int]] = []
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1, progress=lambda d, t: calls.append((d, t)))
+    done = [d for d, _ in calls]
+    assert done == sorted(done) and calls[-1][0] == calls[-1][1] == res.direct_nodes + res.hubs

@@ -38,6 +38,7 @@ from scipy.sparse.csgraph import connected_components
 from .solids import sphere_frame
 
 _TOL = 1e-7  # OCCT's confusion tolerance: edges start there and SameParameter raises it as needed
+_SEAM_MARGIN = 0.02  # radians kept between a hole and the sphere's seam or poles, where OCCT's classifier is fragile
 _BUILDER = BRep_Builder()
 
 
@@ -63,6 +64,33 @@ def seam_clearance(dirs: np.ndarray, axis: np.ndarray, seam: np.ndarray) -> np.n
     side = np.cross(axis, seam)
     to_seam = np.where(dirs @ seam > 0, np.arcsin(np.clip(np.abs(dirs @ side), 0.0, 1.0)), np.inf)
     return np.minimum(pole, to_seam)
+
+
+def seam_clear(nodes: np.ndarray, struts: np.ndarray, t: np.ndarray, rho: np.ndarray, clean: np.ndarray) -> np.ndarray:
+    """(n,) bool: ``clean`` nodes for which a sphere frame keeps every hole off the seam and poles.
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    t, rho : (m, 2) float
+        End circles (:func:`cqcell.truss.hubs.end_rings`).
+    clean : (n,) bool
+    """
+    ok = clean.copy()
+    d = nodes[struts[:, 1]] - nodes[struts[:, 0]]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    ends = np.concatenate([struts[:, 0], struts[:, 1]])
+    dirs = np.concatenate([d, -d])
+    alpha = np.concatenate([np.arctan2(rho[:, 0], t[:, 0]), np.arctan2(rho[:, 1], t[:, 1])])
+    order = np.argsort(ends, kind="stable")
+    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
+    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        v = ends[s]
+        if ok[v] and not (seam_clearance(dirs[s:e], *sphere_frame(dirs[s:e])) > alpha[s:e] + _SEAM_MARGIN).all():
+            ok[v] = False
+    return ok
 
 
 def _tube(origin, axis, r0: float, slope: float, t0: float, t1: float) -> tuple[TopoDS_Face, TopoDS_Edge, TopoDS_Edge]:
@@ -140,7 +168,6 @@ def direct_solids(
     radii_ends: np.ndarray,
     R: np.ndarray,
     M: np.ndarray,
-    r_M: np.ndarray,
     t: np.ndarray,
     rho: np.ndarray,
     clean: np.ndarray,
@@ -156,9 +183,8 @@ def direct_solids(
     R : (n,) float
         Sphere radius per node.
     M : (m, 3) float
-        Cut point of each strut, where it meets a hub built by boolean.
-    r_M : (m,) float
-        Strut radius at ``M``.
+        Cut point of each strut, where it meets a hub built by boolean (on
+        its axis, so the strut's own radius there matches the hub's disc).
     t, rho : (m, 2) float
         End circles (:func:`cqcell.truss.hubs.end_rings`).
     clean : (n,) bool
@@ -210,7 +236,7 @@ def direct_solids(
         alpha = np.array([a for _, _, a in hv])
         frame = sphere_frame(dirs)
         face = None
-        if (seam_clearance(dirs, *frame) > alpha + 0.02).all():
+        if (seam_clearance(dirs, *frame) > alpha + _SEAM_MARGIN).all():
             face = _sphere(nodes[v], float(R[v]), frame, [e for e, _, _ in hv])
         if face is None:
             failed.append(v)

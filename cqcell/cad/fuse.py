@@ -44,7 +44,7 @@ from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
-from .direct import direct_solids
+from .direct import direct_solids, seam_clear
 from .solids import compound, count, is_valid, node_solid, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
@@ -198,7 +198,7 @@ def fuse_lattice(
     if direct and with_nodes:
         u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
-        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
+        clean = seam_clear(nodes, struts, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN))
     try:
         result = _fuse(nodes, struts, radii_ends, with_nodes, lay, clean, workers, progress)
     except CadError as exc:
@@ -254,7 +254,7 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarr
                     if progress:
                         progress(done_direct + pool.done(), total)
 
-                part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, lay.r_M, t, rho, clean, tick)
+                part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, rho, clean, tick)
                 if part.failed:
                     log.info("%d node(s) rejected face by face; building them by boolean", len(part.failed))
                     clean[part.failed] = False
