@@ -96,3 +96,18 @@ def test_progress_counts_nodes_and_hubs_up_to_the_total():
     res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1, progress=lambda d, t: calls.append((d, t)))
     done = [d for d, _ in calls]
     assert done == sorted(done) and calls[-1][0] == calls[-1][1] == res.direct_nodes + res.hubs
+
+
+def test_a_kernel_exception_in_the_face_by_face_build_falls_back_to_boolean_hubs(monkeypatch, caplog):
+    import cqcell.cad.direct as direct
+    import cqcell.cad.fuse as fuse
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("kernel said no")
+
+    monkeypatch.setattr(fuse, "direct_solids", broken)
+    g = _graph("bcc", n=2)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    assert res.direct_nodes == 0 and count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
+    assert "building every hub by boolean" in caplog.text and "kernel said no" in caplog.text
+    assert direct.direct_solids is not broken

@@ -254,7 +254,10 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarr
                     if progress:
                         progress(done_direct + pool.done(), total)
 
-                part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, rho, clean, tick)
+                try:
+                    part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, rho, clean, tick)
+                except Exception as exc:  # a kernel exception: the caller's all-boolean fallback applies
+                    raise CadError(f"the face-by-face build raised {type(exc).__name__}: {exc}") from exc
                 if part.failed:
                     log.info("%d node(s) rejected face by face; building them by boolean", len(part.failed))
                     clean[part.failed] = False
