@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from OCP.TopAbs import TopAbs_SOLID
 
-from cqcell.cad.direct import seam_clearance
 from cqcell.cad.fuse import fuse_lattice
-from cqcell.cad.solids import count, is_valid
+from cqcell.cad.solids import count, is_valid, seam_clearance
 from cqcell.truss.hubs import end_rings, hub_layout
+from cqcell.truss.templates import load_library
 
 from .test_cad import _graph
 
@@ -111,3 +111,58 @@ def test_a_kernel_exception_in_the_face_by_face_build_falls_back_to_boolean_hubs
     assert res.direct_nodes == 0 and count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
     assert "building every hub by boolean" in caplog.text and "kernel said no" in caplog.text
     assert direct.direct_solids is not broken
+
+
+# A diamond-cell node from the half cylinder (cell side 0.35): four struts at
+# about 104 degrees on a sphere 1.4 times their radius. OCCT 7.9 returned no
+# valid solid for it with the pole and seam between the holes.
+_DIAMOND_HUB = (
+    [([1.1580001972985, 0.9821428571428558, 0.43328629877151476], 0.02932731921035111)],
+    [
+        ([1.137310779166289, 0.9376193111276527, 0.3819082870620758], [1.153262884717039, 0.9719481791987382, 0.4215221350948844]),
+        ([1.101269210031825, 1.0267857142857135, 0.4592419122077417], [1.1459670922885126, 0.991611971181374, 0.4387916960354229]),
+        ([1.2171623654007724, 1.0268779318049832, 0.40169059577546673], [1.1699409541887396, 0.9911717799856389, 0.4269093078607044]),
+        ([1.176794033234259, 0.9366326028474861, 0.49148620142204114], [1.1620116391260895, 0.9724289414585474, 0.44570875072076005]),
+    ],
+)
+
+
+def test_a_hub_with_large_holes_fuses_with_a_pole_inside_a_hole():
+    from cqcell.cad.fuse import _build_hub
+
+    spheres = [(np.array(c), r) for c, r in _DIAMOND_HUB[0]]
+    stubs = [(np.array(m), np.array(e), 0.021, 0.021) for m, e in _DIAMOND_HUB[1]]
+    hub = _build_hub(spheres, stubs, 1.5e-7)
+    assert count(hub, TopAbs_SOLID) == 1 and is_valid(hub)
+
+
+def test_pole_on_strut_frames_put_a_pole_on_each_strut():
+    from cqcell.cad.solids import pole_on_strut_frames
+
+    d = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / np.sqrt(3)
+    frames = pole_on_strut_frames(d)
+    assert len(frames) == 4
+    for axis, seam in frames:
+        assert np.isclose(abs(axis @ seam), 0, atol=1e-12)
+        assert np.isclose(np.max(d @ axis), 1.0)  # the pole sits on one strut
+        others = d[d @ axis < 0.999]
+        # The far pole is 70.5 degrees from the other holes, and the seam runs between them.
+        assert seam_clearance(others, axis, seam).min() > np.radians(50)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(load_library()))
+def test_every_template_fuses_on_the_half_cylinder(name):
+    # 400 to 2,000 struts per template: the diamond cell needed the pole-in-hole hubs.
+    from cqcell.config import Config
+    from cqcell.pipeline import graph_stage, mesh_stage, prepare
+    from cqcell.shapes import half_cylinder
+
+    L = 0.35
+    cfg = Config(cell_size=L, offset=0.94 * L, angle_criterion=0.87, sample_length=0.025, strut_diameter=0.12 * L, cell=name)
+    s, rep = prepare(half_cylinder(), cfg)
+    res = mesh_stage(s, rep, cfg, {})
+    graph_stage(res)
+    g = res.graph
+    r = fuse_lattice(g.nodes, g.struts, g.radii_ends)
+    assert r.direct_nodes > 0 and count(r.shape, TopAbs_SOLID) == 1 and is_valid(r.shape, parallel=True)

@@ -35,7 +35,7 @@ from OCP.TopoDS import TopoDS, TopoDS_Edge, TopoDS_Face, TopoDS_Shell, TopoDS_So
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .solids import sphere_frame
+from .solids import seam_clearance, sphere_frame
 
 _TOL = 1e-7  # OCCT's confusion tolerance: edges start there and SameParameter raises it as needed
 _SEAM_MARGIN = 0.02  # radians kept between a hole and the sphere's seam or poles, where OCCT's classifier is fragile
@@ -48,22 +48,6 @@ def _pnt(v) -> gp_Pnt:
 
 def _dir(v) -> gp_Dir:
     return gp_Dir(float(v[0]), float(v[1]), float(v[2]))
-
-
-def seam_clearance(dirs: np.ndarray, axis: np.ndarray, seam: np.ndarray) -> np.ndarray:
-    """(k,) float: angle from each hole centre to the sphere's nearest pole or seam.
-
-    Parameters
-    ----------
-    dirs : (k, 3) float
-        Unit directions of the struts leaving the node.
-    axis, seam : (3,) float
-        Pole axis and the direction in which the seam meridian runs.
-    """
-    pole = np.arccos(np.clip(np.abs(dirs @ axis), 0.0, 1.0))
-    side = np.cross(axis, seam)
-    to_seam = np.where(dirs @ seam > 0, np.arcsin(np.clip(np.abs(dirs @ side), 0.0, 1.0)), np.inf)
-    return np.minimum(pole, to_seam)
 
 
 def seam_clear(nodes: np.ndarray, struts: np.ndarray, t: np.ndarray, rho: np.ndarray, clean: np.ndarray) -> np.ndarray:

@@ -45,7 +45,7 @@ from OCP.TopTools import TopTools_ListOfShape
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from .direct import direct_solids, seam_clear
-from .solids import compound, count, is_valid, node_solid, sphere_frame, strut_solid, volume
+from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
 
@@ -99,31 +99,47 @@ def _one_valid_solid(shape: TopoDS_Shape) -> bool:
     return count(shape, TopAbs_SOLID) == 1 and is_valid(shape)
 
 
+def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
+    """Spheres and half-struts of a hub; ``alternative`` >= 0 puts each sphere's pole in its that-th best strut hole."""
+    parts = []
+    for c, r in spheres:
+        dirs = np.array([m - c for m, _, _, _ in stubs]).reshape(-1, 3)
+        dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
+        if alternative < 0:
+            frame = sphere_frame(dirs)
+        else:
+            frames = pole_on_strut_frames(dirs)
+            if alternative >= len(frames):
+                return None
+            frame = frames[alternative]
+        parts.append(node_solid(c, r, frame))
+    return parts + [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
+
+
 def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """Fuse one hub, validating the result.
 
     OCCT's multi-argument fuse is occasionally sensitive to the last bits of
     its input and returns two solids where adding the same pieces one at a
     time gives one; so a failed one-shot fuse is retried incrementally, then
-    both again with a small fuzzy value.
+    both again with a small fuzzy value. If all of that fails, the spheres
+    are turned so that a pole lies inside a strut hole (up to three ways).
     """
-    parts = []
-    for c, r in spheres:
-        dirs = np.array([m - c for m, _, _, _ in stubs]).reshape(-1, 3)
-        dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
-        parts.append(node_solid(c, r, sphere_frame(dirs)))
-    parts += [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
-    for fz in (0.0, fuzzy):
-        hub = _try_fuse(parts, fz)
-        if hub is not None and _one_valid_solid(hub):
-            return hub
-        hub = parts[0]
-        for p in parts[1:]:
-            hub = _try_fuse([hub, p], fz)
-            if hub is None or not _one_valid_solid(hub):
-                break
-        else:
-            return hub
+    for alternative in (-1, 0, 1, 2):
+        parts = _hub_parts(spheres, stubs, alternative) if spheres or alternative < 0 else None
+        if parts is None:
+            break
+        for fz in (0.0, fuzzy):
+            hub = _try_fuse(parts, fz)
+            if hub is not None and _one_valid_solid(hub):
+                return hub
+            hub = parts[0]
+            for p in parts[1:]:
+                hub = _try_fuse([hub, p], fz)
+                if hub is None or not _one_valid_solid(hub):
+                    break
+            else:
+                return hub
     c = spheres[0][0] if spheres else stubs[0][1]
     if os.environ.get("CQCELL_DUMP_FAILED_HUB"):
         import pickle

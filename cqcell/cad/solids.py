@@ -89,6 +89,59 @@ def sphere_frame(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return axes[best], xs[best]
 
 
+def seam_clearance(dirs: np.ndarray, axis: np.ndarray, seam: np.ndarray) -> np.ndarray:
+    """(k,) float: angle from each hole centre to the sphere's nearest pole or seam.
+
+    Parameters
+    ----------
+    dirs : (k, 3) float
+        Unit directions of the struts leaving the node.
+    axis, seam : (3,) float
+        Pole axis and the direction in which the seam meridian runs.
+    """
+    pole = np.arccos(np.clip(np.abs(dirs @ axis), 0.0, 1.0))
+    side = np.cross(axis, seam)
+    to_seam = np.where(dirs @ seam > 0, np.arcsin(np.clip(np.abs(dirs @ side), 0.0, 1.0)), np.inf)
+    return np.minimum(pole, to_seam)
+
+
+def pole_on_strut_frames(directions: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Sphere frames with a pole inside one strut's hole, best first.
+
+    A hole around a pole never meets the seam, so the other holes have more
+    room. OCCT's boolean fused hubs this way that it failed with the pole
+    and seam between the holes: large holes, such as the diamond cell's four
+    struts at about 109 degrees on spheres 1.4 times their radius.
+
+    Parameters
+    ----------
+    directions : (k, 3) float
+        Unit directions of the struts leaving the node.
+
+    Returns
+    -------
+    list of (axis, seam) pairs, one per strut, ordered by the smallest
+    angle from another hole's centre to the seam or a pole (largest first).
+    """
+    d = np.asarray(directions, float)
+    ang = np.linspace(0, 2 * np.pi, 36, endpoint=False)
+    scored = []
+    for i, a in enumerate(d):
+        helper = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
+        x0 = np.cross(a, helper)
+        x0 /= np.linalg.norm(x0)
+        y0 = np.cross(a, x0)
+        others = np.delete(d, i, axis=0)
+        best = (-np.inf, x0)
+        for x in np.cos(ang)[:, None] * x0 + np.sin(ang)[:, None] * y0:
+            score = float(seam_clearance(others, a, x).min()) if len(others) else np.pi
+            if score > best[0]:
+                best = (score, x)
+        scored.append((best[0], i, a, best[1]))
+    scored.sort(key=lambda z: (-z[0], z[1]))
+    return [(a, x) for _, _, a, x in scored]
+
+
 def compound(shapes) -> TopoDS_Compound:
     comp = TopoDS_Compound()
     b = BRep_Builder()
