@@ -99,7 +99,6 @@ def test_progress_counts_nodes_and_hubs_up_to_the_total():
 
 
 def test_a_kernel_exception_in_the_face_by_face_build_falls_back_to_boolean_hubs(monkeypatch, caplog):
-    import cqcell.cad.direct as direct
     import cqcell.cad.fuse as fuse
 
     def broken(*args, **kwargs):
@@ -110,7 +109,6 @@ def test_a_kernel_exception_in_the_face_by_face_build_falls_back_to_boolean_hubs
     res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
     assert res.direct_nodes == 0 and count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
     assert "building every hub by boolean" in caplog.text and "kernel said no" in caplog.text
-    assert direct.direct_solids is not broken
 
 
 # A diamond-cell node from the half cylinder (cell side 0.35): four struts at

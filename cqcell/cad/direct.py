@@ -35,6 +35,7 @@ from OCP.TopoDS import TopoDS, TopoDS_Edge, TopoDS_Face, TopoDS_Shell, TopoDS_So
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ..truss.hubs import holes_by_node
 from .solids import seam_clearance, sphere_frame
 
 _TOL = 1e-7  # OCCT's confusion tolerance: edges start there and SameParameter raises it as needed
@@ -50,31 +51,31 @@ def _dir(v) -> gp_Dir:
     return gp_Dir(float(v[0]), float(v[1]), float(v[2]))
 
 
-def seam_clear(nodes: np.ndarray, struts: np.ndarray, t: np.ndarray, rho: np.ndarray, clean: np.ndarray) -> np.ndarray:
-    """(n,) bool: ``clean`` nodes for which a sphere frame keeps every hole off the seam and poles.
+def sphere_frames(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, clean: np.ndarray) -> dict[int, tuple]:
+    """Seam and pole frame of each ``clean`` node whose holes that frame keeps off the seam and poles.
 
     Parameters
     ----------
-    nodes : (n, 3) float
     struts : (m, 2) int
+    u : (m, 3) float
+        Unit strut directions, first node to second.
     t, rho : (m, 2) float
         End circles (:func:`cqcell.truss.hubs.end_rings`).
     clean : (n,) bool
+
+    Returns
+    -------
+    dict
+        Node -> (axis, seam) (:func:`cqcell.cad.solids.sphere_frame`). A
+        clean node missing from it has to be built by boolean.
     """
-    ok = clean.copy()
-    d = nodes[struts[:, 1]] - nodes[struts[:, 0]]
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    ends = np.concatenate([struts[:, 0], struts[:, 1]])
-    dirs = np.concatenate([d, -d])
-    alpha = np.concatenate([np.arctan2(rho[:, 0], t[:, 0]), np.arctan2(rho[:, 1], t[:, 1])])
-    order = np.argsort(ends, kind="stable")
-    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
-    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
-    for s, e in zip(bounds[:-1], bounds[1:]):
-        v = ends[s]
-        if ok[v] and not (seam_clearance(dirs[s:e], *sphere_frame(dirs[s:e])) > alpha[s:e] + _SEAM_MARGIN).all():
-            ok[v] = False
-    return ok
+    frames = {}
+    for v, dirs, alpha in holes_by_node(struts, u, t, rho):
+        if clean[v]:
+            frame = sphere_frame(dirs)
+            if (seam_clearance(dirs, *frame) > alpha + _SEAM_MARGIN).all():
+                frames[v] = frame
+    return frames
 
 
 def _tube(origin, axis, r0: float, slope: float, t0: float, t1: float) -> tuple[TopoDS_Face, TopoDS_Edge, TopoDS_Edge]:
@@ -143,7 +144,6 @@ class DirectPart:
 
     solids: list[TopoDS_Solid]
     failed: list[int]
-    faces: int
 
 
 def direct_solids(
@@ -153,8 +153,7 @@ def direct_solids(
     R: np.ndarray,
     M: np.ndarray,
     t: np.ndarray,
-    rho: np.ndarray,
-    clean: np.ndarray,
+    frames: dict[int, tuple],
     tick=None,
 ) -> DirectPart:
     """Build the clean part of the lattice face by face.
@@ -169,10 +168,12 @@ def direct_solids(
     M : (m, 3) float
         Cut point of each strut, where it meets a hub built by boolean (on
         its axis, so the strut's own radius there matches the hub's disc).
-    t, rho : (m, 2) float
-        End circles (:func:`cqcell.truss.hubs.end_rings`).
-    clean : (n,) bool
-        Nodes to build here.
+    t : (m, 2) float
+        Axial distance of each end circle from its node
+        (:func:`cqcell.truss.hubs.end_rings`).
+    frames : dict
+        The nodes to build here, each with its sphere's frame
+        (:func:`sphere_frames`).
     tick : callable or None
         Called as ``tick(nodes_done)`` now and then.
 
@@ -186,9 +187,11 @@ def direct_solids(
     length = np.linalg.norm(q - p, axis=1)
     u = (q - p) / length[:, None]
     slope = (radii_ends[:, 1] - radii_ends[:, 0]) / length
+    clean = np.zeros(len(nodes), dtype=bool)
+    clean[list(frames)] = True
     ca, cb = clean[struts[:, 0]], clean[struts[:, 1]]
     touched = np.flatnonzero(ca | cb)
-    holes: dict[int, list[tuple[TopoDS_Edge, np.ndarray, float]]] = {}
+    holes: dict[int, list[TopoDS_Edge]] = {}
     faces_of: dict[int, list[TopoDS_Face]] = {}
     # Struts between clean nodes join their pieces; the others end in a disc.
     both = np.flatnonzero(ca & cb)
@@ -205,23 +208,18 @@ def direct_solids(
         out = faces_of.setdefault(int(piece[key]), [])
         out.append(face)
         if ca[s]:
-            holes.setdefault(a, []).append((lo, u[s], float(np.arctan2(rho[s, 0], t[s, 0]))))
+            holes.setdefault(a, []).append(lo)
         else:
             out.append(_disc(lo, M[s], -u[s]))
         if cb[s]:
-            holes.setdefault(b, []).append((hi, -u[s], float(np.arctan2(rho[s, 1], t[s, 1]))))
+            holes.setdefault(b, []).append(hi)
         else:
             out.append(_disc(hi, M[s], u[s]))
     failed = []
     for i, (v, hv) in enumerate(holes.items()):
         if tick and i % 50 == 49:
             tick(i + 1)
-        dirs = np.array([d for _, d, _ in hv])
-        alpha = np.array([a for _, _, a in hv])
-        frame = sphere_frame(dirs)
-        face = None
-        if (seam_clearance(dirs, *frame) > alpha + _SEAM_MARGIN).all():
-            face = _sphere(nodes[v], float(R[v]), frame, [e for e, _, _ in hv])
+        face = _sphere(nodes[v], float(R[v]), frames[v], hv)
         if face is None:
             failed.append(v)
             continue
@@ -229,7 +227,6 @@ def direct_solids(
     if tick:
         tick(len(holes))
     solids = []
-    nfaces = 0
     for fs in faces_of.values():
         shell = TopoDS_Shell()
         _BUILDER.MakeShell(shell)
@@ -240,5 +237,4 @@ def direct_solids(
         _BUILDER.MakeSolid(solid)
         _BUILDER.Add(solid, shell)
         solids.append(solid)
-        nfaces += len(fs)
-    return DirectPart(solids, failed, nfaces)
+    return DirectPart(solids, failed)

@@ -44,7 +44,7 @@ from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
-from .direct import direct_solids, seam_clear
+from .direct import direct_solids, sphere_frames
 from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
@@ -62,6 +62,7 @@ class FuseResult:
 
 
 _PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
+_HOLE_MARGIN = 0.005  # radians between strut holes on a directly built sphere; any gap is valid B-rep
 
 
 def fuse_shapes(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_Shape:
@@ -125,8 +126,8 @@ def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     both again with a small fuzzy value. If all of that fails, the spheres
     are turned so that a pole lies inside a strut hole (up to three ways).
     """
-    for alternative in (-1, 0, 1, 2):
-        parts = _hub_parts(spheres, stubs, alternative) if spheres or alternative < 0 else None
+    for alternative in (-1, 0, 1, 2) if spheres else (-1,):
+        parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
             break
         for fz in (0.0, fuzzy):
@@ -210,22 +211,19 @@ def fuse_lattice(
     FuseResult
     """
     lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
-    clean = np.zeros(len(nodes), dtype=bool)
+    frames: dict[int, tuple] = {}  # nodes built face by face, with their sphere frames
+    t = None
     if direct and with_nodes:
         u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
-        clean = seam_clear(nodes, struts, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN))
+        frames = sphere_frames(struts, u, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN))
     try:
-        result = _fuse(nodes, struts, radii_ends, with_nodes, lay, clean, workers, progress)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, workers, progress)
     except CadError as exc:
-        if not clean.any():
+        if not frames:
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
-        result = _fuse(nodes, struts, radii_ends, with_nodes, lay, np.zeros_like(clean), workers, progress)
-    return result
-
-
-_HOLE_MARGIN = 0.005  # radians between strut holes on a directly built sphere; any gap is valid B-rep
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, workers, progress)
 
 
 def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray) -> list:
@@ -251,18 +249,21 @@ def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.n
     return [groups[k] for k in sorted(groups)]
 
 
-def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, workers, progress) -> FuseResult:
+def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, workers, progress) -> FuseResult:
+    """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
     t0 = time.perf_counter()
+    frames = dict(frames)
     direct_part: list[TopoDS_Shape] = []
     for _ in range(3):
+        clean = np.zeros(len(nodes), dtype=bool)
+        clean[list(frames)] = True
         jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean)
-        total = len(jobs) + int(np.count_nonzero(clean))
+        total = len(jobs) + len(frames)
         pool = _HubPool(jobs, fuzzy, workers)
         try:
             done_direct = 0
-            if clean.any():
-                t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
+            if frames:
 
                 def tick(k):
                     nonlocal done_direct
@@ -271,12 +272,13 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarr
                         progress(done_direct + pool.done(), total)
 
                 try:
-                    part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, rho, clean, tick)
+                    part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, frames, tick)
                 except Exception as exc:  # a kernel exception: the caller's all-boolean fallback applies
                     raise CadError(f"the face-by-face build raised {type(exc).__name__}: {exc}") from exc
                 if part.failed:
                     log.info("%d node(s) rejected face by face; building them by boolean", len(part.failed))
-                    clean[part.failed] = False
+                    for v in part.failed:
+                        del frames[v]
                     pool.stop()
                     continue
                 direct_part = part.solids
@@ -309,7 +311,7 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarr
         if shape is None:
             raise CadError("the node hubs did not fuse into one valid solid in any glue mode")
     t2 = time.perf_counter()
-    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, int(np.count_nonzero(clean)))
+    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames))
 
 
 class _HubPool:

@@ -142,6 +142,35 @@ def end_rings(struts: np.ndarray, radii_ends: np.ndarray, R: np.ndarray, length:
     return t, rho
 
 
+def holes_by_node(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray):
+    """Yield, node by node, where its struts leave its sphere.
+
+    Parameters
+    ----------
+    struts : (m, 2) int
+    u : (m, 3) float
+        Unit strut directions, first node to second.
+    t, rho : (m, 2) float
+        End circles, from :func:`end_rings`.
+
+    Yields
+    ------
+    node : int
+    dirs : (k, 3) float
+        Unit directions of the node's k struts, leaving the node.
+    alpha : (k,) float
+        Angular radius of each strut's hole on the sphere.
+    """
+    ends = np.concatenate([struts[:, 0], struts[:, 1]])
+    dirs = np.concatenate([u, -u])
+    alpha = np.concatenate([np.arctan2(rho[:, 0], t[:, 0]), np.arctan2(rho[:, 1], t[:, 1])])
+    order = np.argsort(ends, kind="stable")
+    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
+    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        yield int(ends[s]), dirs[s:e], alpha[s:e]
+
+
 def clean_nodes(
     n: int, struts: np.ndarray, labels: np.ndarray, length: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, margin: float
 ) -> np.ndarray:
@@ -171,18 +200,11 @@ def clean_nodes(
     sizes = np.bincount(labels, minlength=n)
     clean[used] = sizes[labels[used]] == 1
     clean[struts[t.sum(axis=1) > 0.98 * length].ravel()] = False
-    ends = np.concatenate([struts[:, 0], struts[:, 1]])
-    dirs = np.concatenate([u, -u])
-    alpha = np.concatenate([np.arctan2(rho[:, 0], t[:, 0]), np.arctan2(rho[:, 1], t[:, 1])])
-    order = np.argsort(ends, kind="stable")
-    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
-    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
-    for s, e in zip(bounds[:-1], bounds[1:]):
-        v = ends[s]
-        if not clean[v] or e - s < 2:
+    for v, dirs, alpha in holes_by_node(struts, u, t, rho):
+        if not clean[v] or len(dirs) < 2:
             continue
-        sep = np.arccos(np.clip(dirs[s:e] @ dirs[s:e].T, -1, 1))
+        sep = np.arccos(np.clip(dirs @ dirs.T, -1, 1))
         np.fill_diagonal(sep, np.inf)
-        if (sep < alpha[s:e, None] + alpha[None, s:e] + margin).any():
+        if (sep < alpha[:, None] + alpha[None, :] + margin).any():
             clean[v] = False
     return clean
