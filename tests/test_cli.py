@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -275,8 +279,6 @@ def test_memory_guard_refuses_before_the_brep(tmp_path, capsys, monkeypatch, pla
 
 def _children(pid: int) -> list[int]:
     """Process ids whose parent is ``pid`` (from /proc)."""
-    import os
-
     out = []
     for name in os.listdir("/proc"):
         if name.isdigit():
@@ -292,10 +294,6 @@ def _children(pid: int) -> list[int]:
 def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path):
     # Interrupt the demo while its hub workers run: exit 130, one line on
     # stderr and no traceback, no output file, no worker left behind.
-    import signal
-    import subprocess
-    import sys
-
     out = tmp_path / "demo"
     proc = subprocess.Popen(
         [sys.executable, "-m", "cqcell", "demo", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
@@ -314,6 +312,4 @@ def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists() or not any(out.iterdir())
     time.sleep(0.5)
-    import os
-
     assert not [w for w in workers if os.path.exists(f"/proc/{w}") and "hubworker" in open(f"/proc/{w}/cmdline").read()]
