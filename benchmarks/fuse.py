@@ -35,6 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -164,7 +165,7 @@ def _tree_rss_mb(pid: int) -> float:
 
 def _run_case(kind: str, target: int, timeout: float, memory_mb: float = float("inf")) -> dict:
     code = (
-        "import json, resource, sys; sys.path.insert(0, 'benchmarks'); import fuse; "
+        f"import json, resource, sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import fuse; "
         f"r = fuse.CASES[{kind!r}]({target}); "
         "r['peak_mb'] = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024; "
         "print('RESULT ' + json.dumps(r))"

@@ -5,7 +5,7 @@ Run: python benchmarks/thesis_tables.py [--peers] [--json FILE]
          python benchmarks/thesis_tables.py --compare-matching
 
 For every example at the thesis's inputs (element side, angle criterion,
-sample length from shared/reference/thesis_tables.json) it prints the surface
+sample length from tests/data/thesis_tables.json) it prints the surface
 mesh statistics (Table 4-4 quantities), the offset statistics of both methods
 and their times, and the ratio of our whole ``mesh`` stage time (read, sample,
 mesh, offset) to the thesis's fast-offset time alone. With ``--peers`` it also
@@ -34,7 +34,8 @@ from cqcell.shapes import EXAMPLES
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 
-TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "thesis_tables.json"
+# The thesis's inputs and reported figures, as the project keeps them for its tests.
+TABLES = Path(__file__).resolve().parents[1] / "tests" / "data" / "thesis_tables.json"
 
 
 def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM, matching=BoundaryMatching.SHARED):

@@ -1,4 +1,4 @@
-"""Shared fixtures: STL writers for hand-made inputs, the thesis tables, and the --runslow switch."""
+"""Fixtures: STL writers for hand-made inputs, the real test models, the thesis tables, and the --runslow switch."""
 
 from __future__ import annotations
 
@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-TABLES = SHARED / "reference" / "thesis_tables.json"
-MODELS = SHARED / "models"
+DATA = Path(__file__).resolve().parent / "data"
+TABLES = DATA / "thesis_tables.json"
 
 
 def pytest_addoption(parser):
@@ -60,6 +59,27 @@ def grid_tris(nx: int = 4, ny: int = 3, size: float = 1.0, z=lambda x, y: 0.0 * 
             a, b, c, d = p[i, j], p[i + 1, j], p[i + 1, j + 1], p[i, j + 1]
             tris += [[a, b, c], [a, c, d]]
     return np.array(tris)
+
+
+def model_triangles(name: str) -> np.ndarray:
+    """A real test model as a triangle soup (n, 3, 3).
+
+    ``fandisk`` is read from ``tests/data/fandisk.ply`` (the classic quad-remeshing
+    benchmark: closed, creased). ``torus`` (closed, genus 1) and ``capsule``
+    (closed, doubly curved ends) are generated with trimesh, at the sizes and
+    triangle counts of the trimesh project's models of those names.
+    """
+    import trimesh
+
+    if name == "fandisk":
+        m = trimesh.load(DATA / "fandisk.ply", process=False)
+    elif name == "torus":
+        m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.5, major_sections=100, minor_sections=44)
+    elif name == "capsule":
+        m = trimesh.creation.capsule(height=1.0, radius=1.0, count=[50, 50])
+    else:
+        raise KeyError(name)
+    return np.asarray(m.triangles)
 
 
 @pytest.fixture(scope="session")

@@ -11,10 +11,10 @@ from cqcell.mesh.flatten import flatten, signed_areas
 from cqcell.mesh.partition import is_disk, partition
 from cqcell.mesh.quality import mesh_area, quad_skew_aspect, side_lengths, triangulate_elements
 from cqcell.shapes import EXAMPLES, conic, half_cylinder, hemisphere
-from cqcell.surface.load import load_surface, surface_from_triangles
+from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 
-from .conftest import MODELS
+from .conftest import model_triangles
 
 NAMES = list(EXAMPLES)
 
@@ -83,7 +83,7 @@ def test_flattening_keeps_lengths_on_a_developable_patch(method):
 
 @pytest.mark.parametrize("name", ["fandisk", "torus", "capsule"])
 def test_real_models_conform(name):
-    s, _ = load_surface(MODELS / f"{name}.stl")
+    s, _ = surface_from_triangles(model_triangles(name))
     L = float(np.ptp(s.vertices, axis=0).max()) / 20
     m = build_surface_mesh(s, None, L, 0.8)
     c = m.conformity()
