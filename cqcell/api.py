@@ -2,24 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .config import Config
 from .pipeline import Stage, run
-
-
-def _triangles(surface):
-    """Accept a path, an (f, 3, 3) array, a trimesh, or CadQuery shapes/Workplanes."""
-    if isinstance(surface, (str, bytes)) or hasattr(surface, "__fspath__"):
-        return surface
-    if hasattr(surface, "vertices") and hasattr(surface, "faces") and not callable(surface.faces):
-        return np.asarray(surface.vertices)[np.asarray(surface.faces)]
-    if isinstance(surface, np.ndarray):
-        return surface
-    from .cad.editor import triangles_from_shapes
-
-    vals = surface.vals() if hasattr(surface, "vals") else (surface if isinstance(surface, (list, tuple)) else [surface])
-    return triangles_from_shapes(vals)
 
 
 def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", strut_diameter: float | None = None, out_dir=None, **options):
@@ -59,15 +43,12 @@ def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", stru
     )
     if callable(grading):
         from .pipeline import graph_stage, mesh_stage, prepare, solid_stage
-        from .truss.diameter import assign_radii
 
-        surf, rep = prepare(_triangles(surface), cfg)
-        res = mesh_stage(surf, rep, cfg, {})
+        res = mesh_stage(prepare(surface, cfg), cfg, {})
         graph_stage(res, grading=grading)
-        assign_radii(res.graph, grading, cfg.diameter, cfg.layers)
         solid_stage(res)
     else:
-        res = run(_triangles(surface), cfg, out_dir, until=Stage.LATTICE, figures=out_dir is not None)
+        res = run(surface, cfg, out_dir, until=Stage.LATTICE, figures=out_dir is not None)
     return make_workplane(res)
 
 

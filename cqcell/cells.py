@@ -10,10 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Three edge neighbours per corner whose determinant is positive for a valid cell.
-_HEX_CORNERS = np.array([[1, 3, 4], [2, 0, 5], [3, 1, 6], [0, 2, 7], [7, 5, 0], [4, 6, 1], [5, 7, 2], [6, 4, 3]])
-_WEDGE_CORNERS = np.array([[2, 1, 3], [0, 2, 4], [1, 0, 5], [4, 5, 0], [5, 3, 1], [3, 4, 2]])
-
 
 @dataclass(eq=False)
 class Cells:
@@ -102,27 +98,3 @@ def build_cells(
         wedge_element=np.tile(np.arange(len(t)), nl),
         side=side,
     )
-
-
-def corner_jacobians(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """(k, c) float: determinant of the three edge vectors at each corner of hexes or wedges.
-
-    Parameters
-    ----------
-    points : (n, 3) float
-    cells : (k, 8) or (k, 6) int
-    """
-    table = _HEX_CORNERS if cells.shape[1] == 8 else _WEDGE_CORNERS
-    p = points[cells]
-    origin = p[:, :, None, :]
-    e = p[:, table, :] - origin
-    return np.linalg.det(e)
-
-
-def scaled_jacobians(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """(k, c) float: corner Jacobians divided by the product of their edge lengths (1 for a cube)."""
-    table = _HEX_CORNERS if cells.shape[1] == 8 else _WEDGE_CORNERS
-    p = points[cells]
-    e = p[:, table, :] - p[:, :, None, :]
-    lens = np.prod(np.linalg.norm(e, axis=3), axis=2)
-    return np.linalg.det(e) / np.maximum(lens, 1e-300)

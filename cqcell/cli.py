@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import BoundaryMatching, Config, Flattening, NodeMode, OffsetMethod, Units, load_toml
+from .config import BoundaryMatching, Config, Flattening, NodeMode, OffsetMethod, Side, Units, load_toml
 from .errors import CqcellError, InputError
 
 log = logging.getLogger("cqcell")
@@ -30,7 +30,11 @@ class _UsageError(Exception):
 
 
 def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
-    p.add_argument("surface", help="input surface as STL (binary or ASCII); normals give the offset side")
+    p.add_argument(
+        "surface",
+        help="input surface or part: STL, OBJ, PLY, OFF, 3MF, GLB/glTF, STEP, IGES or BREP; "
+        "closed parts get the layer inside, open surfaces along their normals",
+    )
     g = p.add_argument_group("surface mesh")
     g.add_argument("--cell-size", type=float, metavar="L", help="target element side length, in model units (required)")
     g.add_argument(
@@ -40,12 +44,8 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         help="largest angle between a face normal and its partition's seed normal, radians (default 0.87)",
     )
     s = g.add_mutually_exclusive_group()
-    s.add_argument(
-        "--sample-length", type=float, metavar="S", help="sampling increment, model units (default: largest extent / sampling criterion)"
-    )
-    s.add_argument(
-        "--sampling-criterion", type=float, metavar="N", help="largest bounding-box extent divided by N gives the increment (default 50)"
-    )
+    s.add_argument("--sample-length", type=float, metavar="S", help="sampling increment, model units (default a third of the cell size)")
+    s.add_argument("--sampling-criterion", type=float, metavar="N", help="sample at the largest bounding-box extent divided by N instead")
     g.add_argument(
         "--flattening", choices=[e.value for e in Flattening], help="partition flattening: lscm (default), arap or the thesis's unfold"
     )
@@ -67,7 +67,30 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     o.add_argument("--offset", type=float, metavar="D", help="layer thickness D, model units (required)")
     o.add_argument("--offset-method", choices=[e.value for e in OffsetMethod], help="fast per-vertex (default) or the point-cloud method")
     o.add_argument("--layers", type=int, metavar="N", help="number of cell layers, each D thick (default 1)")
-    o.add_argument("--flip", action="store_true", default=None, help="offset against the STL normals instead of along them")
+    o.add_argument(
+        "--flip", action="store_true", default=None, help="open surfaces: offset against the file's normals instead of along them"
+    )
+    o.add_argument(
+        "--side",
+        choices=[e.value for e in Side],
+        help="closed parts: the layer inside the material (auto, the default, and in) or outside it (out)",
+    )
+    o.add_argument(
+        "--strict-offset",
+        action="store_true",
+        default=None,
+        help="stop where the exact offset would fold, instead of thinning the layer there",
+    )
+    sel = p.add_argument_group("input selection")
+    sel.add_argument(
+        "--bodies", metavar="WHICH", help="all (default), largest, or body indices such as 0,2 (largest first) of a file with several"
+    )
+    sel.add_argument(
+        "--faces",
+        metavar="SELECTOR",
+        help="lattice only part of the surface: a CadQuery selector on STEP/IGES/BREP ('>Z', '%%CYLINDER', 'not <Z'), "
+        "or normal:X,Y,Z:DEG on a mesh (faces within DEG degrees of that direction)",
+    )
     o.add_argument("--max-cells", type=int, metavar="N", help="refuse jobs estimated above N cells (default 100000)")
     lt = p.add_argument_group("lattice")
     lt.add_argument("--cell", metavar="NAME", help="unit cell template (default thesis; 'cqcell cells' lists them)")
@@ -109,7 +132,7 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="cqcell", description="Conformal truss lattices on STL surfaces, as one fused STEP solid and a watertight STL.")
+    p = _Parser(prog="cqcell", description="Conformal truss lattices on surfaces and parts, as fused STEP solids and a watertight STL.")
     p.add_argument("--version", action="version", version=f"cqcell {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _add_job_args(sub.add_parser("run", help="the whole pipeline: mesh, offset, cells, lattice, STEP and STL"))
@@ -144,6 +167,10 @@ _FLAG_TO_FIELD = {
     "sampling_criterion": "sampling_criterion",
     "layers": "layers",
     "flip": "flip",
+    "side": "side",
+    "strict_offset": "strict_offset",
+    "bodies": "bodies",
+    "faces": "faces",
     "cell": "cell",
     "strut_diameter": "strut_diameter",
     "strut_grading": "strut_grading",

@@ -48,6 +48,14 @@ class FemSupport(enum.StrEnum):
     SLIDING = "sliding"  # frictionless platen: held along the normal only
 
 
+class Side(enum.StrEnum):
+    """Which side of a closed part the layer goes (open surfaces follow their normals)."""
+
+    AUTO = "auto"  # closed: in; open: along the normals (against them with flip)
+    IN = "in"
+    OUT = "out"
+
+
 class Units(enum.StrEnum):
     MM = "mm"
     INCH = "inch"
@@ -66,26 +74,41 @@ class Config:
     angle_criterion : float
         Largest angle in radians between a face normal and its partition's seed normal.
     sample_length : float or None
-        Sampling increment; derived from ``sampling_criterion`` when None.
-    sampling_criterion : float
+        Sampling increment; a third of ``cell_size`` when neither it nor
+        ``sampling_criterion`` is given.
+    sampling_criterion : float or None
         The bounding box's largest extent divided by this gives the increment.
     layers : int
         Number of cell layers, each of thickness ``offset``.
     flip : bool
-        Offset against the STL normals instead of along them.
+        Offset open surfaces against their normals instead of along them.
+    side : Side
+        Closed parts: ``auto`` and ``in`` put the layer inside the material, ``out`` outside.
+    bodies : str
+        ``all``, ``largest`` or body indices such as ``"0,2"`` (largest body first).
+    faces : str or None
+        Region to lattice: a CadQuery selector on B-rep input (``">Z"``), or
+        ``normal:X,Y,Z:DEG`` on a mesh.
+    strict_offset : bool
+        Refuse an offset that folds instead of thinning the layer there.
     cell : str
         Unit-cell template name.
     strut_diameter : float or None
-        Constant strut diameter; None chooses 12 % of ``cell_size``.
+        Constant strut diameter; None chooses 12 % of ``cell_size``, or less
+        where neighbouring struts would touch.
     """
 
     cell_size: float = 0.0
     offset: float = 0.0
     angle_criterion: float = 0.87
     sample_length: float | None = None
-    sampling_criterion: float = 50.0
+    sampling_criterion: float | None = None
     layers: int = 1
     flip: bool = False
+    side: Side = Side.AUTO
+    bodies: str = "all"
+    faces: str | None = None
+    strict_offset: bool = False
     cell: str = "thesis"
     strut_diameter: float | None = None
     strut_grading: str | None = None
@@ -135,7 +158,7 @@ class Config:
                     f"--sample-length {self.sample_length:g} is larger than --cell-size {self.cell_size:g}; "
                     "sample at least as finely as the cell size (e.g. a quarter of it)"
                 )
-        if not self.sampling_criterion > 0:
+        if self.sampling_criterion is not None and not self.sampling_criterion > 0:
             raise InputError(f"--sampling-criterion must be positive (got {self.sampling_criterion:g})")
         if not (isinstance(self.layers, int) and self.layers >= 1):
             raise InputError(f"--layers must be a whole number of at least 1 (got {self.layers})")
@@ -150,19 +173,13 @@ class Config:
         if self.workers < 1:
             raise InputError("--workers must be at least 1")
 
-    @property
-    def side(self) -> int:
-        return -1 if self.flip else 1
-
     def increment(self, extent: float) -> float:
         """The sampling increment for a surface whose largest bounding-box extent is ``extent``."""
         if self.sample_length is not None:
             return float(self.sample_length)
-        return float(extent) / self.sampling_criterion
-
-    @property
-    def diameter(self) -> float:
-        return self.strut_diameter if self.strut_diameter is not None else 0.12 * self.cell_size
+        if self.sampling_criterion is not None:
+            return float(extent) / self.sampling_criterion
+        return self.cell_size / 3.0
 
     def replace(self, **changes: Any) -> Config:
         return dataclasses.replace(self, **changes)
@@ -175,6 +192,7 @@ _ENUM_FIELDS: dict[str, type[enum.Enum]] = {
     "nodes": NodeMode,
     "fem_support": FemSupport,
     "units": Units,
+    "side": Side,
 }
 
 

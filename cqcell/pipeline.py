@@ -18,17 +18,16 @@ from enum import Enum, StrEnum
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .cells import Cells, build_cells
 from .config import Config, NodeMode
 from .errors import InputError, ResourceError
-from .mesh.build import SurfaceMesh, build_surface_mesh
+from .inputs import Prepared, prepare
+from .mesh.build import SurfaceMesh, build_surface_mesh, without_elements
 from .mesh_out import files
 from .offset.layers import OffsetLayers, offset_layers
-from .report.stats import cell_statistics, mesh_statistics, offset_statistics
-from .surface.load import load_surface, surface_from_triangles
+from .offset.thinning import MIN_SCALE
+from .report.stats import cell_statistics, mesh_statistics, offset_statistics, thinning_statistics
 from .surface.repair import RepairReport
 from .surface.sampling import Samples, estimate_sample_count, sample
 from .surface.topology import Surface
@@ -64,6 +63,7 @@ class Result:
     pending_step_check: object | None = None  # cqcell.cad.stepcheck.PendingCheck of a written lattice.step
     report: dict = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
+    prepared: Prepared | None = None
 
 
 def _timed(report: dict, name: str):
@@ -76,19 +76,6 @@ def _timed(report: dict, name: str):
             report.setdefault("timings_s", {})[name] = round(time.perf_counter() - self.t, 4)
 
     return _T()
-
-
-def _check_single_body(surface: Surface) -> None:
-    adj = surface.face_adjacency
-    f = len(surface.faces)
-    g = coo_matrix((np.ones(len(adj)), (adj[:, 0], adj[:, 1])), shape=(f, f))
-    n, labels = connected_components(g, directed=False)
-    if n > 1:
-        sizes = np.bincount(labels)
-        raise InputError(
-            f"the surface has {n} disconnected bodies ({', '.join(str(s) for s in sorted(sizes, reverse=True)[:5])} triangles); "
-            "split the STL and run cqcell once per body"
-        )
 
 
 def _guard_cells(surface: Surface, cfg: Config) -> int:
@@ -149,25 +136,17 @@ def _guard_memory(struts: int, stl_only: bool, report: dict) -> None:
         )
 
 
-def prepare(surface_input, cfg: Config) -> tuple[Surface, RepairReport]:
-    """Read (a path) or wrap (an (f, 3, 3) array) the input surface."""
-    if isinstance(surface_input, (str, os.PathLike)):
-        return load_surface(surface_input, cfg.weld_tolerance, cfg.side)
-    tris = np.asarray(surface_input, dtype=np.float64)
-    return surface_from_triangles(tris, cfg.weld_tolerance, cfg.side)
-
-
-def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dict) -> Result:
-    """Sample, mesh, offset and build cells."""
+def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
+    """Sample, mesh, offset and build cells on every chosen body at once."""
     cfg.validate()
-    _check_single_body(surface)
+    surface, repairs = prepared.surface, prepared.repairs
     extent = float(np.max(surface.bbox[1] - surface.bbox[0]))
     _guard_cells(surface, cfg)
     increment = cfg.increment(extent)
     if increment > cfg.cell_size:
         raise InputError(
             f"the sampling increment {increment:.4g} is larger than --cell-size {cfg.cell_size:g}; "
-            "raise --sampling-criterion or give a smaller --sample-length"
+            f"use a --sampling-criterion of at least {extent / cfg.cell_size * 3:.3g}, or leave it out (a third of the cell size)"
         )
     report["estimates"] = _guard_resources(surface, cfg, increment)
     report["input"] = {
@@ -179,7 +158,20 @@ def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dic
         "convex_edges": int(np.count_nonzero(surface.convexity == 1)),
         "concave_edges": int(np.count_nonzero(surface.convexity == -1)),
         "repairs": dict(repairs.__dict__),
+        "bodies_skipped": prepared.skipped,
     }
+    report["bodies"] = [
+        {
+            "index": b.index,
+            "closed": b.closed,
+            "side_rule": b.rule,
+            "triangles": int(len(b.surface.faces)),
+            "area": b.surface.area,
+            "part_volume": b.volume,
+            "bbox": b.surface.bbox.tolist(),
+        }
+        for b in prepared.bodies
+    ]
     with _timed(report, "sample"):
         samples = sample(surface, increment)
     report["samples"] = {"increment": increment, "count": len(samples)}
@@ -195,22 +187,47 @@ def mesh_stage(surface: Surface, repairs: RepairReport, cfg: Config, report: dic
         )
     with _timed(report, "offset"):
         offsets = offset_layers(
-            surface, samples, mesh.points, mesh.kind, mesh.ref, [mesh.quads, mesh.tris], cfg.offset, cfg.layers, cfg.offset_method
+            surface,
+            samples,
+            mesh.points,
+            mesh.kind,
+            mesh.ref,
+            [mesh.quads, mesh.tris],
+            cfg.offset,
+            cfg.layers,
+            cfg.offset_method,
+            cfg.strict_offset,
         )
-    with _timed(report, "cells"):
-        cells = build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, cfg.side)
     report["mesh"] = mesh_statistics(surface, mesh, cfg.cell_size, samples.points)
+    if len(offsets.bad_elements) == mesh.n_elements:
+        thickest = min(float(np.median(offsets.scale)), 0.5) * cfg.offset
+        raise InputError(
+            f"every cell would be thinner than {100 * MIN_SCALE:.0f} % of the layer: the part's walls are thinner than the "
+            f"layer; use an --offset of at most {thickest:.3g} and a --cell-size close to it"
+        )
+    if len(offsets.bad_elements):
+        # Cells that fold even at the thinnest layer are left out, not built inside out.
+        log.warning(
+            "left out %d cell(s) that would be thinner than %.0f %% of the layer or fold (tight concave regions, walls "
+            "thinner than the layer, features smaller than a cell); a smaller --cell-size follows such features",
+            len(offsets.bad_elements) * cfg.layers,
+            100 * MIN_SCALE,
+        )
+        mesh = without_elements(mesh, offsets.bad_elements)
+    with _timed(report, "cells"):
+        # Bodies are wound towards their layer's side, so cells always grow along the normals.
+        cells = build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, 1)
     report["offset"] = offset_statistics(surface, mesh.points, offsets.layers, cfg.offset)
     report["offset"].update(method=offsets.method.value, seconds=offsets.seconds)
+    report["offset"]["thinning"] = thinning_statistics(offsets, mesh, cfg.offset * cfg.layers)
     report["cells"] = cell_statistics(cells)
     if report["cells"]["non_positive_jacobians"]:
-        from .errors import ExportError
+        from .errors import CadError
 
-        raise ExportError(
-            f"cell check failed: {report['cells']['non_positive_jacobians']} cell(s) have a non-positive Jacobian; "
-            "nothing was written (try a smaller --offset or --cell-size)"
+        raise CadError(
+            f"cell check failed: {report['cells']['non_positive_jacobians']} cell(s) have a non-positive Jacobian after thinning"
         )
-    return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report)
+    return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared)
 
 
 def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None) -> None:
@@ -222,17 +239,29 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
     report.setdefault("estimates", {})["struts"] = int(len(g.struts))
     vol_cells = cell_volume(res.cells)
-    spacing = clearance(g.nodes, g.struts)
-    d = strut_diameter if strut_diameter is not None else cfg.diameter
+    spacing, where = clearance(g.nodes, g.struts)
+    at = f"({where[0]:.4g}, {where[1]:.4g}, {where[2]:.4g})"
+    if not spacing > 1e-6 * cfg.cell_size:
+        raise InputError(
+            f"struts of neighbouring cells meet near {at}, where the layer is too thin for its cells; use a smaller --cell-size"
+        )
     grading = grading if grading is not None else cfg.strut_grading
+    given = strut_diameter if strut_diameter is not None else cfg.strut_diameter
+    d = given if given is not None else default_diameter(cfg.cell_size, spacing, at)
     if cfg.target_density is not None and grading is None:
         d = diameter_for_density(g, vol_cells, cfg.target_density)
     assign_radii(g, grading, d, cfg.layers)
     dmax = 2.0 * float(g.radii_ends.max())
     if dmax >= spacing:
+        if grading is not None:
+            advice = f"grade the diameters to at most {0.9 * spacing:.3g} there"
+        elif cfg.target_density is not None:
+            advice = f"use a --target-density below {cfg.target_density * (0.9 * spacing / dmax) ** 2:.3g}"
+        else:
+            advice = f"use --strut-diameter below {spacing:.3g}, or leave it out to get the largest that fits"
         raise InputError(
             f"a strut diameter of {dmax:.4g} fuses neighbouring struts into a blob (the closest struts that share no "
-            f"node are {spacing:.4g} apart); use --strut-diameter below {spacing:.3g}"
+            f"node are {spacing:.4g} apart, near {at}); {advice}"
         )
     rep = check_graph(g)
     est = strut_volume(g)
@@ -249,11 +278,34 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         "strut_volume_estimate": est,
         "relative_density_estimate": est / vol_cells,
     }
-    if rep.components != 1:
-        log.warning("the lattice graph has %d components", rep.components)
+    n_bodies = len(res.prepared.bodies) if res.prepared is not None else 1
+    if rep.components > n_bodies:
+        log.warning(
+            "the lattice falls into %d separate pieces on %d bod%s: left-out cells cut it; a smaller --cell-size keeps it whole",
+            rep.components,
+            n_bodies,
+            "y" if n_bodies == 1 else "ies",
+        )
     if rep.dangling_inside:
         log.warning("%d dangling strut end(s) inside the lattice", rep.dangling_inside)
     res.graph, res.template = g, template
+
+
+def default_diameter(cell_size: float, spacing: float, at: str) -> float:
+    """12 % of the cell size, or less where neighbouring struts would touch (with a warning)."""
+    nominal = 0.12 * cell_size
+    if nominal < 0.9 * spacing:
+        return nominal
+    d = 0.9 * spacing
+    log.warning(
+        "the default strut diameter is %.4g, not 12 %% of the cell size (%.4g), so that neighbouring struts stay apart "
+        "(the closest are %.4g apart near %s, where the layer is thin); give --strut-diameter to choose",
+        d,
+        nominal,
+        spacing,
+        at,
+    )
+    return d
 
 
 def hub_layout_of(res: Result):
@@ -272,6 +324,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     stage; :func:`write_outputs` collects the result.
     """
     cfg, g, report = res.config, res.graph, res.report
+    pieces = report["lattice"]["checks"]["components"]  # one solid and one shell per connected piece
     _guard_memory(len(g.struts), cfg.stl_only, report)
     layout = hub_layout_of(res)
     with_nodes = cfg.nodes is NodeMode.SPHERE
@@ -284,7 +337,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
             res.pending_step_check = start_checker()
 
         with _timed(report, "brep"):
-            fused = fuse_lattice(g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, cfg.workers, progress, layout)
+            fused = fuse_lattice(g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, cfg.workers, progress, layout, bodies=pieces)
         res.solid = fused
         report["brep"] = {
             "volume": fused.volume,
@@ -300,11 +353,11 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
 
             with _timed(report, "write_step"):
                 write_step(fused.shape, stage.path("lattice.step"), cfg.units.value)
-            res.pending_step_check.submit(stage.path("lattice.step"), fused.volume)
+            res.pending_step_check.submit(stage.path("lattice.step"), fused.volume, pieces)
     from .mesh_out.stl import lattice_mesh
 
     with _timed(report, "stl"):
-        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments)
+        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, pieces)
     check = how.pop("check")
     report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))} | how
     res.stl_check = check
@@ -324,7 +377,13 @@ def solve_density(res: Result, rho: float, iterations: int = 3) -> float:
     for _ in range(iterations):
         assign_radii(g, None, d, res.config.layers)
         mesh, _ = lattice_mesh(
-            g.nodes, g.struts, g.radii_ends, hub_layout_of(res), res.config.nodes is NodeMode.SPHERE, res.config.segments
+            g.nodes,
+            g.struts,
+            g.radii_ends,
+            hub_layout_of(res),
+            res.config.nodes is NodeMode.SPHERE,
+            res.config.segments,
+            res.report["lattice"]["checks"]["components"],
         )
         measured = mesh.volume / vol_cells
         if abs(measured - rho) < 1e-3 * rho:
@@ -430,7 +489,7 @@ def write_outputs(
             with _timed(res.report, "write_step"):
                 write_step(res.solid.shape, stage.path(step_name), cfg.units.value)
             with _timed(res.report, "check_step"):
-                chk = check_step(stage.path(step_name), res.solid.volume)
+                chk = check_step(stage.path(step_name), res.solid.volume, expected_solids=res.report["lattice"]["checks"]["components"])
         res.report.setdefault("brep", {})["step_reimport"] = chk
         if not chk["ok"]:
             from .errors import ExportError
@@ -454,8 +513,8 @@ def run(
     try:
         report: dict = {"config": {k: (v.value if isinstance(v, Enum) else v) for k, v in cfg.__dict__.items()}}
         with _timed(report, "read"):
-            surface, repairs = prepare(surface_input, cfg)
-        res = mesh_stage(surface, repairs, cfg, report)
+            prepared = prepare(surface_input, cfg)
+        res = mesh_stage(prepared, cfg, report)
         if until is not Stage.MESH:
             graph_stage(res)
             if cfg.target_density is not None and until is Stage.LATTICE:

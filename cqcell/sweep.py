@@ -27,8 +27,7 @@ def sweep(surface, cell_size: float, offset: float, diameters: Sequence[float], 
 
 def _sweep(surface, cfg: Config, diameters: Sequence[float], progress=None) -> Iterator[tuple[float, Result]]:
     cfg.validate()
-    surf, repairs = prepare(surface, cfg)
-    res = mesh_stage(surf, repairs, cfg, {})
+    res = mesh_stage(prepare(surface, cfg), cfg, {})
     graph_stage(res, strut_diameter=max(diameters))  # checks the largest against the strut spacing
     for d in diameters:
         assign_radii(res.graph, None, d, cfg.layers)

@@ -109,13 +109,10 @@ def _bad_files(tmp_path):
     nan = grid_tris(2, 2)
     nan[1, 1, 2] = np.inf
     files["nan"] = (write_binary_stl(tmp_path / "nan.stl", nan), "NaN or infinite")
-    t = grid_tris(2, 2)
-    fin = np.concatenate([t, [[t[0, 0], t[0, 2], t[0, 0] + [0, 0, 1.0]]]])
-    files["nonmanifold"] = (write_binary_stl(tmp_path / "fin.stl", fin), "three or more")
+    soup = grid_tris(3, 3) + (np.arange(18)[:, None, None] * [0, 0, 5.0])  # no two triangles touch
+    files["soup"] = (write_binary_stl(tmp_path / "soup.stl", soup), "triangle soup")
     deg = np.array([[[0, 0, 0], [1, 0, 0], [2, 0, 0]]] * 3, float)
     files["degenerate"] = (write_binary_stl(tmp_path / "deg.stl", deg), "non-zero area")
-    two = np.concatenate([grid_tris(2, 2), grid_tris(2, 2) + [10, 0, 0]])
-    files["bodies"] = (write_binary_stl(tmp_path / "two.stl", two), "2 disconnected bodies")
     files["tiny"] = (write_binary_stl(tmp_path / "tiny.stl", grid_tris(1, 1, size=0.1)), "smaller than one cell")
     return files
 
@@ -141,7 +138,7 @@ def test_bad_input_corpus(tmp_path, capsys):
         (["--strut-diameter", "0"], "--strut-diameter must be positive"),
         (["--strut-diameter", "0.4"], "fuses neighbouring struts"),
         (["--cell", "nope"], "unknown cell 'nope'"),
-        (["--offset", "3", "--flip"], "use --offset"),
+        (["--offset", "3", "--flip", "--strict-offset"], "use --offset"),
         (["--cell-size", "1e-4"], "cells would be built"),
         (["--bogus"], "unrecognized arguments"),
     ],
@@ -173,8 +170,15 @@ def test_concave_offset_too_large(tmp_path, capsys):
     from cqcell.shapes import plane_concave
 
     stl = write_binary_stl(tmp_path / "c.stl", plane_concave())
-    msg = _error(capsys, 2, ["mesh", stl, "--cell-size", "0.5", "--offset", "6", "--angle-criterion", "0.5", "--out", tmp_path / "o"])
+    argv = ["mesh", stl, "--cell-size", "0.5", "--offset", "6", "--angle-criterion", "0.5", "--out", tmp_path / "o"]
+    msg = _error(capsys, 2, [*argv, "--strict-offset"])
     assert "folds" in msg and "use --offset" in msg
+    assert "--flip" not in msg and "--offset 0 " not in msg and "--offset -" not in msg  # never a flag given or a value <= 0
+    # Without --strict-offset the layer thins where it would fold, and the run goes through.
+    assert main([str(a) for a in argv] + ["-q"]) == 0
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    th = rep["offset"]["thinning"]
+    assert th["thinned_elements"] > 0 and th["thickness_min"] < 6 and rep["cells"]["non_positive_jacobians"] == 0
 
 
 def test_output_path_that_is_a_file(tmp_path, capsys, planes_stl):

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cqcell.cells import build_cells, corner_jacobians
+from cqcell.cells import build_cells
 from cqcell.config import OffsetMethod
 from cqcell.errors import OffsetError
+from cqcell.geometry import corner_jacobians
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.offset.distance import closest_points
 from cqcell.offset.layers import flipped, offset_layers
@@ -75,9 +76,9 @@ def test_layers_share_nodes_and_stack(thesis):
     assert corner_jacobians(cells.points, cells.hexes).min() > 0
 
 
-def test_offset_beyond_concave_radius_is_refused():
+def test_offset_beyond_concave_radius_is_refused_when_strict():
     s, _ = surface_from_triangles(plane_concave())  # concave quarter cylinder of radius 5
     smp = sample(s, 0.125)
     m = build_surface_mesh(s, smp, 0.32, 0.5)
-    with pytest.raises(OffsetError, match=r"use --offset [0-9.]+ or less"):
-        offset_layers(s, smp, m.points, m.kind, m.ref, [m.quads, m.tris], 6.0)
+    with pytest.raises(OffsetError, match=r"use --offset [0-9.]+ or less, or leave out --strict-offset"):
+        offset_layers(s, smp, m.points, m.kind, m.ref, [m.quads, m.tris], 6.0, strict=True)

@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cqcell.cells import build_cells, corner_jacobians
+from cqcell.cells import build_cells
+from cqcell.geometry import corner_jacobians
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.quality import mesh_area
 from cqcell.mesh_out.stl import check_mesh, lattice_mesh

@@ -102,8 +102,10 @@ def test_nan_and_nonmanifold_and_degenerate(tmp_path):
     with pytest.raises(ReadError, match="NaN"):
         read_stl(write_binary_stl(tmp_path / "n.stl", nan))
     fin = np.concatenate([tris, [[tris[0, 0], tris[0, 2], tris[0, 0] + [0, 0, 1.0]]]])  # on the interior diagonal
-    with pytest.raises(InputError, match="three or more"):
-        surface_from_triangles(fin)
+    s, rep = surface_from_triangles(fin)
+    assert rep.nonmanifold_edges == 1 and "split 1 edge" in rep.message()
+    assert s.edge_face_counts.max() == 2  # the fin and both sides of the diagonal now end in open edges
+    assert s.boundary_edges.sum() == surface_from_triangles(tris)[0].boundary_edges.sum() + 2 + 3
     flat = np.array([[[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 0, 0], [0, 0, 0], [1, 1, 0]]], float)
     with pytest.raises(InputError, match="no triangle of non-zero area"):
         surface_from_triangles(flat)

@@ -42,22 +42,6 @@ class LatticeWorkplane(cq.Workplane):
         return {} if self.pipeline is None else self.pipeline.report
 
 
-def triangles_from_shapes(shapes, tolerance: float | None = None) -> np.ndarray:
-    """Tessellate CadQuery faces, shells or solids into (f, 3, 3) triangles wound to their face normals."""
-    tris = []
-    for s in shapes:
-        shape = s if isinstance(s, cq.Shape) else cq.Shape.cast(s)
-        bb = shape.BoundingBox()
-        tol = tolerance if tolerance is not None else 1e-3 * max(bb.DiagonalLength, 1e-9)
-        verts, faces = shape.tessellate(tol, 0.2)
-        v = np.array([p.toTuple() for p in verts])
-        if len(faces):
-            tris.append(v[np.array(faces)])
-    if not tris:
-        raise ValueError("no faces to build a lattice on")
-    return np.concatenate(tris)
-
-
 def make_workplane(result) -> LatticeWorkplane:
     """Wrap a pipeline result: the solid when it was built, else nothing on the stack."""
     objs = [cq.Shape.cast(result.solid.shape)] if result.solid is not None else []
@@ -93,11 +77,9 @@ def register_plugin(runner: Callable) -> None:
         offset: float,
         cell: str = "thesis",
         strut_diameter: float | None = None,
-        tolerance: float | None = None,
         **options,
     ):
-        tris = triangles_from_shapes(self.vals(), tolerance)
-        res = runner(tris, cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
+        res = runner(self.vals(), cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
         return self.newObject(res.vals())
 
     cq.Workplane.cqcellLattice = cqcellLattice

@@ -41,11 +41,11 @@ def read_step(path: str | os.PathLike) -> TopoDS_Shape:
     return r.OneShape()
 
 
-def check_step(path: str | os.PathLike, expected_volume: float, rel_tol: float = 1e-4) -> dict:
-    """Re-import a STEP file and check it holds one valid solid of the expected volume."""
+def check_step(path: str | os.PathLike, expected_volume: float, rel_tol: float = 1e-4, expected_solids: int = 1) -> dict:
+    """Re-import a STEP file and check it holds the expected number of valid solids, of the expected volume."""
     shape = read_step(path)
     solids = count(shape, TopAbs_SOLID)
     valid = is_valid(shape, parallel=True)
     vol = volume(shape)
-    ok = solids == 1 and valid and abs(vol - expected_volume) <= rel_tol * abs(expected_volume)
+    ok = solids == expected_solids and valid and abs(vol - expected_volume) <= rel_tol * abs(expected_volume)
     return {"solids": solids, "valid": valid, "volume": vol, "ok": bool(ok)}

@@ -182,8 +182,9 @@ def fuse_lattice(
     progress=None,
     layout: HubLayout | None = None,
     direct: bool = True,
+    bodies: int = 1,
 ) -> FuseResult:
-    """Build and fuse the lattice into one valid solid.
+    """Build and fuse the lattice into valid solids, one per connected piece of the lattice.
 
     Parameters
     ----------
@@ -205,6 +206,8 @@ def fuse_lattice(
     direct : bool
         Build clean nodes face by face (:mod:`cqcell.cad.direct`) and only
         the other hubs by boolean. False builds every hub by boolean.
+    bodies : int
+        Connected pieces of the lattice: the result must hold as many valid solids.
 
     Returns
     -------
@@ -218,12 +221,12 @@ def fuse_lattice(
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
         frames = sphere_frames(struts, u, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN))
     try:
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, workers, progress)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, workers, progress, bodies)
     except CadError as exc:
         if not frames:
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, workers, progress)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, workers, progress, bodies)
 
 
 def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray) -> list:
@@ -249,7 +252,7 @@ def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.n
     return [groups[k] for k in sorted(groups)]
 
 
-def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, workers, progress) -> FuseResult:
+def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, workers, progress, bodies: int = 1) -> FuseResult:
     """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
     t0 = time.perf_counter()
@@ -293,7 +296,7 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t
     t1 = time.perf_counter()
     if len(shapes) == 1:
         shape, mode = shapes[0], "none"
-        if count(shape, TopAbs_SOLID) != 1 or not is_valid(shape, parallel=True):
+        if count(shape, TopAbs_SOLID) != bodies or not is_valid(shape, parallel=True):
             raise CadError("the lattice built face by face is not a valid solid")
     else:
         shape, mode = None, ""
@@ -303,13 +306,13 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t
                 log.warning("glue mode %s: the OCCT fuse reported an error; trying the next mode", name)
                 continue
             solids = count(candidate, TopAbs_SOLID)
-            valid = solids == 1 and is_valid(candidate, parallel=True)  # one check of the whole lattice, not two
+            valid = solids == bodies and is_valid(candidate, parallel=True)  # one check of the whole lattice, not two
             if valid:
                 shape, mode = candidate, name
                 break
-            log.warning("glue mode %s gave %d solid(s)%s; trying the next mode", name, solids, ", invalid" if solids == 1 else "")
+            log.warning("glue mode %s gave %d solid(s)%s; trying the next mode", name, solids, ", invalid" if solids == bodies else "")
         if shape is None:
-            raise CadError("the node hubs did not fuse into one valid solid in any glue mode")
+            raise CadError(f"the node hubs did not fuse into {bodies} valid solid(s) in any glue mode")
     t2 = time.perf_counter()
     return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames))
 

@@ -26,8 +26,8 @@ class PendingCheck:
     proc: subprocess.Popen
     out: Path
 
-    def submit(self, path: str | os.PathLike, expected_volume: float) -> None:
-        self.proc.stdin.write(f"{os.fspath(path)}\t{float(expected_volume)!r}\n".encode())
+    def submit(self, path: str | os.PathLike, expected_volume: float, expected_solids: int = 1) -> None:
+        self.proc.stdin.write(f"{os.fspath(path)}\t{float(expected_volume)!r}\t{int(expected_solids)}\n".encode())
         self.proc.stdin.close()
 
     def result(self) -> dict:
@@ -72,8 +72,8 @@ def main(argv: list[str]) -> int:
     line = sys.stdin.readline()
     if not line.strip():
         return 0  # the caller stopped before a file was ready
-    path, volume = line.rstrip("\n").split("\t")
-    result = check_step(path, float(volume))
+    path, volume, solids = line.rstrip("\n").split("\t")
+    result = check_step(path, float(volume), expected_solids=int(solids))
     tmp = out + ".tmp"
     with open(tmp, "w") as fh:
         json.dump(result, fh)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -124,6 +125,20 @@ def build_surface_mesh(
         return matched  # no boundary changed the spacing: the square grid is the same mesh
     square = _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, False)
     return min((matched, square), key=lambda mesh: mesh_score(mesh, L))
+
+
+def without_elements(mesh: SurfaceMesh, drop: np.ndarray) -> SurfaceMesh:
+    """The mesh without elements ``drop`` (k,) int, numbered quads first, then triangles; nodes are kept."""
+    nq = len(mesh.quads)
+    keep_q = np.setdiff1d(np.arange(nq), drop)
+    keep_t = np.setdiff1d(np.arange(len(mesh.tris)), np.asarray(drop)[np.asarray(drop) >= nq] - nq)
+    return dataclasses.replace(
+        mesh,
+        quads=mesh.quads[keep_q],
+        tris=mesh.tris[keep_t],
+        quad_partition=mesh.quad_partition[keep_q],
+        tri_partition=mesh.tri_partition[keep_t],
+    )
 
 
 def mesh_score(mesh: SurfaceMesh, L: float) -> float:

@@ -40,17 +40,26 @@ class MeshCheck:
     degenerate: int
     open_edges: int
     overused_edges: int
+    expected_bodies: int = 1
 
     @property
     def ok(self) -> bool:
-        return self.watertight and self.winding_consistent and self.bodies == 1 and self.volume > 0 and self.degenerate == 0
+        return (
+            self.watertight and self.winding_consistent and self.bodies == self.expected_bodies and self.volume > 0 and self.degenerate == 0
+        )
 
     def as_dict(self) -> dict:
         return dict(self.__dict__, ok=self.ok)
 
 
 def lattice_mesh(
-    nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, with_nodes: bool, segments: int = 24
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    layout: HubLayout,
+    with_nodes: bool,
+    segments: int = 24,
+    bodies: int = 1,
 ) -> tuple[trimesh.Trimesh, dict]:
     """The checked, float32-safe lattice mesh: stitched, or one batch union if stitching fails its checks.
 
@@ -62,6 +71,8 @@ def lattice_mesh(
     layout : HubLayout
     with_nodes : bool
     segments : int
+    bodies : int
+        Connected pieces the lattice has (one per input body, as a rule): the mesh must have as many shells.
 
     Returns
     -------
@@ -75,7 +86,7 @@ def lattice_mesh(
         # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
         v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
         mesh = trimesh.Trimesh(v, f, process=False)
-        check = check_mesh(mesh)
+        check = check_mesh(mesh, bodies)
         if check.ok:
             return mesh, {"method": "stitched", "check": check} | info
         reason = f"its check failed ({check.as_dict()})"
@@ -84,7 +95,7 @@ def lattice_mesh(
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments)
     mesh = clean_mesh(man, length)
-    return mesh, {"method": "batch union", "stitch_failure": reason, "check": check_mesh(mesh)}
+    return mesh, {"method": "batch union", "stitch_failure": reason, "check": check_mesh(mesh, bodies)}
 
 
 def lattice_manifold(
@@ -274,7 +285,7 @@ def _run_lengths(keys: np.ndarray) -> np.ndarray:
     return np.diff(np.flatnonzero(np.r_[True, k[1:] != k[:-1], True]))
 
 
-def check_mesh(mesh: trimesh.Trimesh) -> MeshCheck:
+def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     """Edge use, winding, bodies, volume and degenerate faces of a triangle mesh.
 
     Written with sorted integer edge keys so that it stays linear-time at
@@ -309,6 +320,7 @@ def check_mesh(mesh: trimesh.Trimesh) -> MeshCheck:
         degenerate=int(np.count_nonzero(area2 <= 0.0)),
         open_edges=open_edges,
         overused_edges=overused,
+        expected_bodies=expected_bodies,
     )
 
 

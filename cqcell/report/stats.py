@@ -5,7 +5,8 @@ from __future__ import annotations
 import igl
 import numpy as np
 
-from ..cells import Cells, scaled_jacobians
+from ..cells import Cells
+from ..geometry import scaled_jacobians
 from ..mesh.build import SurfaceMesh
 from ..mesh.quality import mesh_area, quad_skew_aspect, side_lengths, stats, triangulate_elements
 from ..offset.distance import closest_points
@@ -59,6 +60,29 @@ def offset_statistics(surface: Surface, base: np.ndarray, layers: list[np.ndarra
         )
         prev = off
     return {"layers": out}
+
+
+def thinning_statistics(offsets, mesh: SurfaceMesh, thickness: float) -> dict:
+    """Layer thickness per element (the mean of its nodes' kept fraction) and how many were thinned.
+
+    Parameters
+    ----------
+    offsets : OffsetLayers
+    mesh : SurfaceMesh
+        The mesh the cells stand on.
+    thickness : float
+        The layers' full thickness.
+    """
+    scale = offsets.scale if offsets.scale is not None else np.ones(len(mesh.points))
+    per = [scale[e].mean(axis=1) for e in (mesh.quads, mesh.tris) if len(e)]
+    t = thickness * (np.concatenate(per) if per else np.ones(1))
+    return {
+        "thickness_min": float(t.min()),
+        "thickness_p5": float(np.percentile(t, 5)),
+        "thickness_median": float(np.median(t)),
+        "thinned_elements": int(np.count_nonzero(t < 0.999 * thickness)),
+        "elements_left_out": int(len(offsets.bad_elements)),
+    }
 
 
 def cell_statistics(cells: Cells) -> dict:

@@ -1,4 +1,7 @@
-"""From an STL path to a repaired :class:`Surface`, with every fix counted."""
+"""One repaired :class:`Surface` from triangles or a mesh file, with every fix counted.
+
+Inputs with several bodies go through :func:`cqcell.surface.bodies.split_bodies`.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,8 @@ import os
 import numpy as np
 
 from ..errors import InputError
-from .read import read_stl, weld
+from .formats import read_mesh_file
+from .read import weld
 from .repair import RepairReport, repair
 from .topology import Surface
 
@@ -34,23 +38,17 @@ def surface_from_triangles(triangles: np.ndarray, weld_tolerance: float = 1e-7, 
     """
     vertices, faces, _ = weld(triangles, weld_tolerance)
     exact = len(np.unique(triangles.reshape(-1, 3), axis=0))
-    faces, report = repair(vertices, faces)
+    vertices, faces, report, _ = repair(vertices, faces)
     used = np.unique(faces)
     remap = np.full(len(vertices), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     surface = Surface(vertices[used], remap[faces], side=side)
-    report = RepairReport(
-        welded_vertices=max(0, exact - len(vertices)),
-        duplicate_triangles=report.duplicate_triangles,
-        degenerate_triangles=report.degenerate_triangles,
-        flipped_triangles=report.flipped_triangles,
-    )
-    return surface, report
+    return surface, report.plus(welded_vertices=max(0, exact - len(np.unique(vertices, axis=0))))
 
 
 def load_surface(path: str | os.PathLike, weld_tolerance: float = 1e-7, side: int = 1) -> tuple[Surface, RepairReport]:
-    """Read an STL file into a repaired surface; warn with the count of each fix."""
-    tris = read_stl(path)
+    """Read a mesh file into one repaired surface; warn with the count of each fix."""
+    tris = read_mesh_file(path).triangles
     try:
         surface, report = surface_from_triangles(tris, weld_tolerance, side)
     except InputError as exc:

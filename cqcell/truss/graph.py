@@ -246,12 +246,21 @@ def _crossings(nodes: np.ndarray, struts: np.ndarray, radii: np.ndarray) -> int:
     return int(np.count_nonzero(d < radii[pairs[:, 0]] + radii[pairs[:, 1]]))
 
 
-def clearance(nodes: np.ndarray, struts: np.ndarray) -> float:
-    """Smallest distance between two struts that share no node: the largest diameter that keeps them apart."""
+def clearance(nodes: np.ndarray, struts: np.ndarray) -> tuple[float, np.ndarray]:
+    """Smallest distance between two struts that share no node: the largest diameter that keeps them apart.
+
+    Returns
+    -------
+    distance : float
+        ``inf`` when no two struts are near.
+    where : (3,) float
+        Midpoint of the closest pair's first strut.
+    """
     lengths = np.linalg.norm(nodes[struts[:, 0]] - nodes[struts[:, 1]], axis=1)
     pairs = strut_pairs_near(nodes, struts, float(lengths.max()))
     if len(pairs) == 0:
-        return float("inf")
+        return float("inf"), nodes.mean(axis=0)
     a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
     d = segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
-    return float(d.min())
+    k = int(np.argmin(d))
+    return float(d[k]), 0.5 * (nodes[a[k, 0]] + nodes[a[k, 1]])

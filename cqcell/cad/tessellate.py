@@ -1,0 +1,113 @@
+"""B-rep inputs: read STEP, IGES and BREP files and tessellate them face by face.
+
+Each triangle keeps the index of the CAD face it came from and of its solid,
+so that CAD faces can be selected (``--faces``) and each solid becomes a body.
+The whole shape is meshed once before faces are read, so neighbouring faces
+share their edges' discretisation and weld exactly.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cadquery as cq
+import numpy as np
+
+from ..errors import InputError, ReadError
+from ..surface.formats import MeshInput
+
+
+def read_brep(path: str | os.PathLike) -> cq.Shape:
+    """Read a STEP, IGES or BREP file into one CadQuery shape."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    try:
+        if suffix in (".step", ".stp"):
+            shape = cq.importers.importStep(str(path)).val()
+        elif suffix in (".iges", ".igs"):
+            shape = _read_iges(path)
+        else:
+            shape = cq.Shape.importBrep(str(path))
+    except (ValueError, RuntimeError, OSError) as exc:
+        raise ReadError(f"{path}: cannot be read as {suffix[1:].upper()} ({exc}); export the part again") from None
+    if shape is None or not shape.Faces():
+        raise ReadError(f"{path}: the file holds no faces; export the part's solids or surfaces")
+    return shape
+
+
+def _read_iges(path: Path) -> cq.Shape:
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.IGESControl import IGESControl_Reader
+
+    r = IGESControl_Reader()
+    if r.ReadFile(str(path)) != IFSelect_RetDone:
+        raise ValueError("the IGES reader failed")
+    r.TransferRoots()
+    return cq.Shape.cast(r.OneShape())
+
+
+def _bodies(shape: cq.Shape) -> list[cq.Shape]:
+    """Solids, then the shells and faces that belong to no solid."""
+    solids = shape.Solids()
+    if solids:
+        return list(solids)
+    shells = shape.Shells()
+    return list(shells) if shells else [cq.Compound.makeCompound(shape.Faces())]
+
+
+def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, selector: str | None = None) -> MeshInput:
+    """Triangles of CadQuery shapes, with the face and body of each.
+
+    Parameters
+    ----------
+    shapes : list of cq.Shape
+        Solids, shells or faces; each solid (or each shape without solids) is a body.
+    tolerance : float
+        Linear deflection of the tessellation, model units.
+    angular_tolerance : float
+        Angular deflection, radians.
+    selector : str or None
+        A CadQuery string selector (``">Z"``, ``"%CYLINDER"``, ``"not <Z"``):
+        only the faces it selects are tessellated.
+
+    Returns
+    -------
+    MeshInput
+        ``source="brep"``; triangles wound to each face's outward normal.
+    """
+    bodies: list[cq.Shape] = []
+    for s in shapes:
+        shape = s if isinstance(s, cq.Shape) else cq.Shape.cast(s)
+        bodies.extend(_bodies(shape))
+    chosen: list = []
+    if selector:
+        try:
+            chosen = cq.Workplane().add(bodies).faces(selector).vals()
+        except Exception as exc:  # noqa: BLE001 - pyparsing and selector errors have no common base
+            raise InputError(f"faces selector {selector!r} is not a CadQuery selector ({exc}); try '>Z', '%PLANE' or 'not <Z'") from None
+        if not chosen:
+            raise InputError(f"faces selector {selector!r} selects no face of the part; try '>Z', '%PLANE' or 'not <Z'")
+    tris, face_ids, body_ids, faces = [], [], [], []
+    for b, body in enumerate(bodies):
+        body.mesh(tolerance, angular_tolerance)
+        for face in body.Faces():
+            if selector and not any(face.isSame(f) for f in chosen):
+                continue
+            verts, idx = face.tessellate(tolerance, angular_tolerance)
+            if not idx:
+                continue
+            v = np.array([p.toTuple() for p in verts])
+            t = v[np.asarray(idx)]
+            tris.append(t)
+            face_ids.append(np.full(len(t), len(faces)))
+            body_ids.append(np.full(len(t), b))
+            faces.append(face)
+    if not tris:
+        raise InputError("the part's faces gave no triangles; check the file's units and that it holds surfaces")
+    return MeshInput(np.concatenate(tris), np.concatenate(face_ids), np.concatenate(body_ids), "brep", faces)
+
+
+def read_brep_input(path: str | os.PathLike, tolerance: float, selector: str | None = None) -> MeshInput:
+    """Read and tessellate a B-rep file; see :func:`tessellate`."""
+    return tessellate([read_brep(path)], tolerance, selector=selector)
