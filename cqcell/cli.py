@@ -272,6 +272,8 @@ def _print_summary(res, quiet: bool) -> None:
         return
     from .report.stats import table_4_4
 
+    for b in res.report.get("bodies", []):
+        print(f"body {b['index']}: {b['side_rule']}")
     print(table_4_4(res.report["mesh"], res.config.cell_size))
     off = res.report["offset"]["layers"][0]
     print(
@@ -279,6 +281,13 @@ def _print_summary(res, quiet: bool) -> None:
         f"(min {off['corner_distance']['min']:.6g}, max {off['corner_distance']['max']:.6g}); "
         f"nearest to surface {off['surface_distance']['min']:.6g}"
     )
+    th = res.report["offset"].get("thinning")
+    if th and th["thinned_elements"]:
+        print(
+            f"layer thinned where the exact offset folds: {th['thinned_elements']} element(s); thickness min "
+            f"{th['thickness_min']:.4g}, 5th percentile {th['thickness_p5']:.4g}, median {th['thickness_median']:.4g}"
+            + (f"; {th['elements_left_out']} left out" if th["elements_left_out"] else "")
+        )
     if "lattice" in res.report:
         lt = res.report["lattice"]
         print(

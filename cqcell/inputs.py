@@ -76,6 +76,10 @@ def read_input(surface_input, cfg: Config) -> MeshInput:
         if tris.ndim != 3 or tris.shape[1:] != (3, 3):
             raise InputError(f"a triangle array must have shape (f, 3, 3), not {tris.shape}")
         return MeshInput(tris)
+    from .cad.tessellate import PartFaces
+
+    if isinstance(surface_input, PartFaces):
+        return _tessellate([surface_input.part], cfg, surface_input.faces)
     vals = surface_input.vals() if hasattr(surface_input, "vals") else surface_input
     vals = list(vals) if isinstance(vals, (list, tuple)) else [vals]
     return _tessellate(vals, cfg)
@@ -89,12 +93,12 @@ def _is_numeric(seq) -> bool:
     return True
 
 
-def _tessellate(shapes: list, cfg: Config) -> MeshInput:
+def _tessellate(shapes: list, cfg: Config, faces: list | None = None) -> MeshInput:
     from .cad.tessellate import tessellate
 
     boxes = [s.BoundingBox() for s in shapes if hasattr(s, "BoundingBox")]
     extent = max((b.DiagonalLength for b in boxes), default=1.0)
-    selector = cfg.faces if cfg.faces and not cfg.faces.lower().startswith("normal:") else None
+    selector = cfg.faces if cfg.faces and not cfg.faces.lower().startswith("normal:") else faces
     return tessellate(shapes, _tolerance(extent, cfg), selector=selector)
 
 
@@ -120,6 +124,9 @@ def prepare(surface_input, cfg: Config) -> Prepared:
     """Read, repair, split and orient the input; warn with every count of what was fixed or left out."""
     inp = read_input(surface_input, cfg)
     select = normal_cone(cfg.faces) if cfg.faces and cfg.faces.lower().startswith("normal:") else None
+    if inp.selected is not None:
+        chosen_faces = inp.selected
+        select = lambda _normals, face_ids: chosen_faces[face_ids]
     try:
         bodies, repairs = split_bodies(inp, cfg.weld_tolerance, cfg.side, cfg.flip, cfg.cell_size**2, select)
     except InputError as exc:

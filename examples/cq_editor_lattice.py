@@ -1,7 +1,8 @@
 """A BCC lattice on a curved panel made with CadQuery itself; open in CQ-editor or run through cadquery.cqgi.
 
 The panel is the outer face of a 60 degree cylinder sector (radius 30 mm,
-24 mm tall). It is meshed with 6 mm cells, offset 5 mm outward and filled
+24 mm tall). It is meshed with 6 mm cells, offset 5 mm into the sector (a face
+picked from a solid gets its layer under the skin; side="out" puts it outside) and filled
 with BCC struts of 0.9 mm.
 """
 

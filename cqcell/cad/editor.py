@@ -64,6 +64,15 @@ def assembly_by_layer(graph, max_struts: int = 20000) -> cq.Assembly:
     return asm
 
 
+def _plugin_input(wp: cq.Workplane):
+    """Faces picked from a solid stay part of it, so their layer goes under the skin, into the material."""
+    from .tessellate import PartFaces
+
+    vals = wp.vals()
+    solid = wp.findSolid(searchStack=True, searchParents=True) if vals and all(isinstance(v, cq.Face) for v in vals) else None
+    return vals if solid is None else PartFaces(solid, list(vals))
+
+
 def register_plugin(runner: Callable) -> None:
     """Add ``cq.Workplane.cqcellLattice(cell_size, offset, ...)``, as CadQuery documents plugins.
 
@@ -79,7 +88,8 @@ def register_plugin(runner: Callable) -> None:
         strut_diameter: float | None = None,
         **options,
     ):
-        res = runner(self.vals(), cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
-        return self.newObject(res.vals())
+        res = runner(_plugin_input(self), cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
+        res.parent = self  # chains like newObject, and keeps .graph, .report and .assembly
+        return res
 
     cq.Workplane.cqcellLattice = cqcellLattice

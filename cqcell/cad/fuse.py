@@ -104,9 +104,13 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     """Spheres and half-struts of a hub; ``alternative`` >= 0 puts each sphere's pole in its that-th best strut hole."""
     parts = []
     for c, r in spheres:
-        dirs = np.array([m - c for m, _, _, _ in stubs]).reshape(-1, 3)
-        dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
-        if alternative < 0:
+        # A strut that starts at this sphere's centre (one whole inside the hub) points to its far end.
+        dirs = np.array([m - c if np.linalg.norm(m - c) > 1e-12 * r else e - c for m, e, _, _ in stubs]).reshape(-1, 3)
+        norms = np.linalg.norm(dirs, axis=1)
+        dirs = dirs[norms > 1e-12 * r] / norms[norms > 1e-12 * r, None]
+        if not len(dirs):
+            frame = None
+        elif alternative < 0:
             frame = sphere_frame(dirs)
         else:
             frames = pole_on_strut_frames(dirs)

@@ -9,6 +9,7 @@ share their edges' discretisation and weld exactly.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import cadquery as cq
@@ -16,6 +17,14 @@ import numpy as np
 
 from ..errors import InputError, ReadError
 from ..surface.formats import MeshInput
+
+
+@dataclass(frozen=True)
+class PartFaces:
+    """Faces chosen on a part: the part is tessellated whole, so that it is known to be closed, and only these are latticed."""
+
+    part: cq.Shape
+    faces: list
 
 
 def read_brep(path: str | os.PathLike) -> cq.Shape:
@@ -56,7 +65,7 @@ def _bodies(shape: cq.Shape) -> list[cq.Shape]:
     return list(shells) if shells else [cq.Compound.makeCompound(shape.Faces())]
 
 
-def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, selector: str | None = None) -> MeshInput:
+def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, selector: str | list | None = None) -> MeshInput:
     """Triangles of CadQuery shapes, with the face and body of each.
 
     Parameters
@@ -67,9 +76,10 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
         Linear deflection of the tessellation, model units.
     angular_tolerance : float
         Angular deflection, radians.
-    selector : str or None
-        A CadQuery string selector (``">Z"``, ``"%CYLINDER"``, ``"not <Z"``):
-        only the faces it selects are tessellated.
+    selector : str, list of cq.Face, or None
+        The faces to lattice: the faces themselves, or a CadQuery string selector (``">Z"``, ``"%CYLINDER"``, ``"not <Z"``):
+        every face is tessellated (so that closed parts stay recognisable),
+        and ``selected`` marks the ones it chose.
 
     Returns
     -------
@@ -80,8 +90,8 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
     for s in shapes:
         shape = s if isinstance(s, cq.Shape) else cq.Shape.cast(s)
         bodies.extend(_bodies(shape))
-    chosen: list = []
-    if selector:
+    chosen: list = list(selector) if isinstance(selector, (list, tuple)) else []
+    if isinstance(selector, str) and selector:
         try:
             chosen = cq.Workplane().add(bodies).faces(selector).vals()
         except Exception as exc:  # noqa: BLE001 - pyparsing and selector errors have no common base
@@ -92,8 +102,6 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
     for b, body in enumerate(bodies):
         body.mesh(tolerance, angular_tolerance)
         for face in body.Faces():
-            if selector and not any(face.isSame(f) for f in chosen):
-                continue
             verts, idx = face.tessellate(tolerance, angular_tolerance)
             if not idx:
                 continue
@@ -105,7 +113,8 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
             faces.append(face)
     if not tris:
         raise InputError("the part's faces gave no triangles; check the file's units and that it holds surfaces")
-    return MeshInput(np.concatenate(tris), np.concatenate(face_ids), np.concatenate(body_ids), "brep", faces)
+    selected = np.array([any(f.isSame(c) for c in chosen) for f in faces]) if selector else None
+    return MeshInput(np.concatenate(tris), np.concatenate(face_ids), np.concatenate(body_ids), "brep", faces, selected)
 
 
 def read_brep_input(path: str | os.PathLike, tolerance: float, selector: str | None = None) -> MeshInput:

@@ -20,6 +20,7 @@ stitch falls back to one batch union.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import manifold3d as m3
@@ -118,13 +119,24 @@ def stitched_lattice(
     Rs = ks * layout.R
     t_end, rho_end = end_rings(struts, k * radii_ends, Rs, h)
     clean = clean_nodes(len(nodes), struts, layout.labels, h, u, t_end, rho_end, 0.02 * gap) if with_nodes else np.zeros(len(nodes), bool)
-    split = layout.split(struts)
-    for _ in range(3):
+    layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
+    unions: dict = {}  # hub unions by their pieces, so that a retry unites only the hubs it changed
+    for _ in range(8):
+        split = layout.split(struts)
         try:
-            return _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n)
+            return _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions)
         except _NodeFailed as exc:
             clean[exc.nodes] = False  # build them as unions instead
-    raise StitchError("node hulls kept failing")
+        except _HubFailed as exc:
+            # A cut ring that another piece of its hub overlaps cannot be kept: the strut goes whole into
+            # one hub with the node at its other end, and only that hub is united again.
+            labels = layout.labels
+            for s in exc.struts:
+                a, b = labels[struts[s, 0]], labels[struts[s, 1]]
+                labels[labels == b] = a
+            merged = np.isin(labels, labels[struts[exc.struts].ravel()])
+            clean[merged] = False
+    raise StitchError("node hulls or hub unions kept failing")
 
 
 class _NodeFailed(Exception):
@@ -132,7 +144,12 @@ class _NodeFailed(Exception):
         self.nodes = nodes
 
 
-def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n):
+class _HubFailed(Exception):
+    def __init__(self, struts: list[int]) -> None:
+        self.struts = struts
+
+
+def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions):
     mesh = _Builder()
     rho_m = k * layout.r_M
     m = len(struts)
@@ -203,8 +220,8 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
         raise _NodeFailed(failed)
     # Every other hub: a manifold union of its spheres and half-struts, joined at the cut rings.
     first_union_face = sum(len(f) for f in mesh.faces)
-    unions = _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n)
-    stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": unions, "first_union_face": first_union_face}
+    hubs = _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n, unions)
+    stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": hubs, "first_union_face": first_union_face}
     return mesh.arrays() + (stats,)
 
 
@@ -222,8 +239,8 @@ def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:
     return m3.Manifold(m3.Mesh64(vert_properties=v.astype(np.float64), tri_verts=tri))
 
 
-def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n) -> int:
-    """Add every hub that has a node not built as a hull; returns how many."""
+def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n, unions: dict) -> int:
+    """Add every hub that has a node not built as a hull; returns how many. ``unions`` caches each hub's union by its pieces."""
     used = np.unique(struts)
     hubs_of = layout.labels
     complex_nodes = used[~clean[used]]
@@ -244,24 +261,29 @@ def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, c
         for v, sign, start, r_start in ((a, 1.0, layout.A[s], layout.r_A[s]), (b, -1.0, layout.B[s], layout.r_B[s])):
             if not clean[v]:
                 by_hub[int(hubs_of[v])]["stubs"].append((s, sign, start, r_start))
+    failed: list[int] = []
     for hub in by_hub.values():
+        key = (tuple(hub["nodes"]), tuple(s for s, *_ in hub["stubs"]), tuple(hub["whole"]))
         parts = []
-        if layout.R.any():
+        if layout.R.any() and key not in unions:
             for v in hub["nodes"]:
                 r = s_scale * float(layout.R[v])
                 parts.append(sphere.scale([r, r, r]).translate(nodes[v].tolist()))
         rings = []
+        before = len(failed)
         for s, sign, start, r_start in hub["stubs"]:
             ring_m = cut_pts[s]
             ring_s = start + k * r_start * circle[s]
-            parts.append(_prism(ring_s, ring_m) if sign > 0 else _prism(ring_m, ring_s))
+            if key not in unions:
+                parts.append(_prism(ring_s, ring_m) if sign > 0 else _prism(ring_m, ring_s))
             rings.append(s)
-        for s in hub["whole"]:
-            a, b = struts[s]
-            parts.append(_prism(nodes[a] + k * radii_ends[s, 0] * circle[s], nodes[b] + k * radii_ends[s, 1] * circle[s]))
-        out = m3.Manifold.batch_boolean(parts, m3.OpType.Add).to_mesh64()
-        V = np.asarray(out.vert_properties)[:, :3]
-        T = np.asarray(out.tri_verts, dtype=np.int64)
+        if key not in unions:
+            for s in hub["whole"]:
+                a, b = struts[s]
+                parts.append(_prism(nodes[a] + k * radii_ends[s, 0] * circle[s], nodes[b] + k * radii_ends[s, 1] * circle[s]))
+            out = m3.Manifold.batch_boolean(parts, m3.OpType.Add).to_mesh64()
+            unions[key] = (np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64))
+        V, T = unions[key]
         glob = np.full(len(V), -1, dtype=np.int64)
         ring_label = np.full(len(V), -1, dtype=np.int64)
         for s in rings:
@@ -269,16 +291,22 @@ def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, c
             near = np.flatnonzero(row_norms(V - layout.M[s]) <= rho_m[s] * (1 + 1e-9))
             hit = np.all(V[near, None, :] == cut_pts[s][None], axis=2)  # (c, n)
             if not (hit.sum(axis=0) == 1).all():
-                raise StitchError("a cut ring vertex moved in the union")
+                failed.append(s)  # a cut ring vertex moved in the union
+                continue
             i = near[np.argmax(hit, axis=0)]
             glob[i] = cut_ring[s]
             ring_label[i] = s
         lab = ring_label[T]
         cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
-        if np.count_nonzero(cap) != len(rings) * (n - 2):
-            raise StitchError("a cut ring cap was re-triangulated in the union")
+        caps = np.bincount(lab[cap, 0], minlength=len(struts)) if cap.any() else np.zeros(len(struts), np.int64)
+        bad_caps = [s for s in rings if caps[s] != n - 2 and s not in failed]
+        failed.extend(bad_caps)  # a cut ring cap was re-triangulated in the union
+        if len(failed) > before:
+            continue
         T = T[~cap]
         rest = np.flatnonzero(glob < 0)
         glob[rest] = mesh.add_vertices(V[rest])
         mesh.faces.append(glob[T])
+    if failed:
+        raise _HubFailed(sorted(set(failed)))
     return len(by_hub)

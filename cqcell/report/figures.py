@@ -75,13 +75,26 @@ def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
     plt.close(fig)
 
 
-def offset_png(mesh, offset_points: np.ndarray, path) -> None:
+def offset_png(mesh, offset_points: np.ndarray, path, scale: np.ndarray | None = None) -> None:
+    """Surface and offset mesh; with ``scale`` (n,), offset elements of a thinned layer are coloured by the fraction kept."""
     fig = plt.figure(figsize=(7, 6), dpi=130)
-    ax = _axes3d(fig, title="Surface mesh (grey) and offset mesh (blue)")
     polys = _polygons(mesh.points, mesh)
     opolys = _polygons(offset_points, mesh)
+    kept = None if scale is None else np.array([scale[e].mean() for e in list(mesh.quads) + list(mesh.tris)])
+    thinned = 0 if kept is None else int(np.count_nonzero(kept < 0.999))
+    title = "Surface mesh (grey) and offset mesh (blue)"
+    if thinned:
+        title = f"Surface mesh (grey) and offset mesh: {thinned} of {len(kept)} elements thinned"
+    ax = _axes3d(fig, title=title)
     ax.add_collection3d(Poly3DCollection(polys, facecolors="#bdbdbd", edgecolors="#525252", linewidths=0.2, alpha=0.9))
-    ax.add_collection3d(Poly3DCollection(opolys, facecolors=(0.2, 0.4, 0.8, 0.25), edgecolors=(0.1, 0.2, 0.6, 0.6), linewidths=0.2))
+    if thinned:
+        colors = plt.get_cmap("plasma")(np.clip(kept, 0, 1))
+        colors[:, 3] = np.where(kept < 0.999, 0.85, 0.2)
+        ax.add_collection3d(Poly3DCollection(opolys, facecolors=colors, edgecolors=(0.1, 0.2, 0.6, 0.4), linewidths=0.2))
+        sm = plt.cm.ScalarMappable(cmap="plasma", norm=plt.Normalize(0, 1))
+        fig.colorbar(sm, ax=ax, shrink=0.6, label="layer thickness kept (fraction of D)")
+    else:
+        ax.add_collection3d(Poly3DCollection(opolys, facecolors=(0.2, 0.4, 0.8, 0.25), edgecolors=(0.1, 0.2, 0.6, 0.6), linewidths=0.2))
     _equal(ax, np.vstack([mesh.points, offset_points]))
     _view(ax, None)
     fig.tight_layout()
@@ -178,7 +191,7 @@ def write_figures(res, out_dir) -> list[Path]:
     mesh_png(res.mesh, p)
     paths.append(p)
     p = out / "offset.png"
-    offset_png(res.mesh, res.offsets.layers[-1], p)
+    offset_png(res.mesh, res.offsets.layers[-1], p, res.offsets.scale)
     paths.append(p)
     p = out / "histograms.png"
     histograms_png(res.mesh, res.offsets.layers[0], res.config.cell_size, res.config.offset, p)

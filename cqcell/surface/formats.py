@@ -40,6 +40,8 @@ class MeshInput:
         ``"mesh"`` or ``"brep"``.
     faces : list or None
         The CAD faces themselves (``cq.Face``) of a B-rep input, indexed by ``face_ids``.
+    selected : (k,) bool or None
+        Which CAD faces a ``--faces`` selector chose (B-rep inputs), else None.
     """
 
     triangles: np.ndarray
@@ -47,6 +49,7 @@ class MeshInput:
     body_ids: np.ndarray | None = None
     source: str = "mesh"
     faces: list | None = None
+    selected: np.ndarray | None = None
 
 
 def _check_path(path: Path) -> None:

@@ -1,0 +1,214 @@
+"""Real parts: every reader, the closed-part side rule, local thinning, several bodies and face selection.
+
+The parts are built here with CadQuery, as a user's CAD exports would be.
+"""
+
+from __future__ import annotations
+
+import json
+
+import cadquery as cq
+import igl
+import numpy as np
+import pytest
+import trimesh
+
+from cqcell.cli import main
+from cqcell.config import Config
+from cqcell.inputs import prepare, read_input
+from cqcell.pipeline import mesh_stage
+
+from .conftest import write_binary_stl
+
+
+def _plate(holes: float = 6.5) -> cq.Workplane:
+    """An 80 x 60 x 6 plate with a 4-hole bolt pattern and two more holes on the axis."""
+    p = cq.Workplane().box(80, 60, 6)
+    p = p.faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(holes)
+    return p.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(holes)
+
+
+def _stl(shape: cq.Workplane, path) -> str:
+    cq.exporters.export(shape, str(path), tolerance=0.05, angularTolerance=0.2)
+    return str(path)
+
+
+def _winding(surface_tris: np.ndarray, points: np.ndarray) -> np.ndarray:
+    m = trimesh.Trimesh(*trimesh.triangles.to_kwargs(surface_tris).values())
+    m.merge_vertices()
+    return igl.winding_number(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64), points)
+
+
+@pytest.mark.parametrize("fmt", ["obj", "ply", "off", "3mf", "glb", "stl"])
+def test_mesh_readers(tmp_path, fmt):
+    box = trimesh.creation.box((3.0, 2.0, 1.0))
+    path = tmp_path / f"box.{fmt}"
+    data = box.export(file_type=fmt)
+    path.write_bytes(data if isinstance(data, bytes) else data.encode())
+    inp = read_input(path, Config(cell_size=0.5, offset=0.2))
+    assert inp.triangles.shape == (12, 3, 3)
+    assert np.isclose(trimesh.Trimesh(**trimesh.triangles.to_kwargs(inp.triangles)).area, box.area)
+
+
+def test_brep_readers_keep_face_ids(tmp_path):
+    part = _plate()
+    step, brep = tmp_path / "plate.step", tmp_path / "plate.brep"
+    cq.exporters.export(part, str(step))
+    part.val().exportBrep(str(brep))
+    n_faces = len(part.val().Faces())
+    for path in (step, brep):
+        inp = read_input(path, Config(cell_size=4, offset=2))
+        assert inp.source == "brep" and len(np.unique(inp.face_ids)) == n_faces
+        area = (
+            np.linalg.norm(np.cross(inp.triangles[:, 1] - inp.triangles[:, 0], inp.triangles[:, 2] - inp.triangles[:, 0]), axis=1).sum() / 2
+        )
+        assert area == pytest.approx(part.val().Area(), rel=2e-3)
+
+
+def test_unreadable_part_file_is_one_error_line(tmp_path, capsys):
+    bad = tmp_path / "bad.step"
+    bad.write_text("ISO-10303-21;\nthis is not STEP\n")
+    assert main(["run", str(bad), "--cell-size", "4", "--offset", "2", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "bad.step" in err[0]
+
+
+def test_closed_part_gets_its_layer_inside(tmp_path):
+    box = cq.Workplane().box(30, 20, 12).edges("|Z").fillet(3)
+    stl = _stl(box, tmp_path / "box.stl")
+    tris = read_input(stl, Config(cell_size=4, offset=2)).triangles
+    for side, inside in (("auto", True), ("out", False)):
+        cfg = Config(cell_size=4, offset=2, side=side)
+        res = mesh_stage(prepare(stl, cfg), cfg, {})
+        rule = res.report["bodies"][0]["side_rule"]
+        assert res.report["bodies"][0]["closed"] and ("inside" in rule) == inside
+        w = _winding(tris, res.offsets.layers[-1])
+        assert np.all(w > 0.5) if inside else np.all(w < 0.5), (side, w.min(), w.max())
+        assert res.report["cells"]["non_positive_jacobians"] == 0
+
+
+def test_plate_with_holes_smaller_than_the_layer_thins_and_never_folds(tmp_path):
+    """Holes of 3 mm under a 2.5 mm layer: the exact offset folds round them, so the layer thins there."""
+    stl = _stl(_plate(holes=3.0), tmp_path / "plate.stl")
+    cfg = Config(cell_size=4, offset=2.5)
+    res = mesh_stage(prepare(stl, cfg), cfg, {})
+    th = res.report["offset"]["thinning"]
+    assert th["thinned_elements"] > 0 and th["thickness_min"] < 2.5 and th["thickness_median"] == pytest.approx(2.5)
+    assert res.report["cells"]["non_positive_jacobians"] == 0
+    tris = read_input(stl, cfg).triangles
+    assert np.all(_winding(tris, res.offsets.layers[-1]) > 0.5)  # every offset node inside the plate
+    # Neighbouring nodes change thickness gradually: at most half a layer per layer of distance (plus one step).
+    scale = res.offsets.scale
+    q = res.mesh.quads
+    e = np.concatenate([q[:, [0, 1]], q[:, [1, 2]], q[:, [2, 3]], q[:, [3, 0]]])
+    gap = np.abs(scale[e[:, 0]] - scale[e[:, 1]])
+    length = np.linalg.norm(res.mesh.points[e[:, 0]] - res.mesh.points[e[:, 1]], axis=1)
+    assert np.all(gap <= 0.5 * length / 2.5 + 1e-9)
+
+
+def test_wall_thinner_than_two_layers_stops_short_of_its_middle(tmp_path):
+    """A 4 mm wall under 2.5 mm layers from both sides: each layer keeps clear of the wall's mid-plane."""
+    wall = cq.Workplane().box(60, 40, 4)
+    stl = _stl(wall, tmp_path / "wall.stl")
+    cfg = Config(cell_size=4, offset=2.5)
+    res = mesh_stage(prepare(stl, cfg), cfg, {})
+    P, Q = res.mesh.points, res.offsets.layers[-1]
+    top = np.isclose(P[:, 2], 2.0) & (np.abs(P[:, 0]) < 20) & (np.abs(P[:, 1]) < 10)
+    bottom = np.isclose(P[:, 2], -2.0) & (np.abs(P[:, 0]) < 20) & (np.abs(P[:, 1]) < 10)
+    assert top.any() and bottom.any()
+    assert np.all(Q[top, 2] > 0.1) and np.all(Q[bottom, 2] < -0.1)  # neither side reaches the mid-plane
+    assert np.all(np.abs(Q[top | bottom, 2]) < 2.0)  # but both are inside the wall
+    assert res.report["cells"]["non_positive_jacobians"] == 0
+
+
+def test_several_bodies_give_one_shell_each(tmp_path):
+    a = trimesh.creation.box((10, 10, 10))
+    b = trimesh.creation.icosphere(subdivisions=3, radius=6).apply_translation([25, 0, 0])
+    speck = trimesh.creation.box((0.5, 0.5, 0.5)).apply_translation([0, 30, 0])  # smaller than one cell
+    stl = write_binary_stl(tmp_path / "three.stl", np.concatenate([a.triangles, b.triangles, speck.triangles]))
+    out = tmp_path / "o"
+    argv = ["run", str(stl), "--cell-size", "2.5", "--offset", "1.2", "--cell", "bcc", "--stl-only", "--out", str(out), "-q"]
+    assert main(argv) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert len(rep["bodies"]) == 2 and rep["input"]["repairs"]["dropped_fragments"] == 1
+    assert all(b["closed"] for b in rep["bodies"])
+    assert rep["stl"]["bodies"] == 2 and rep["stl"]["ok"]
+    mesh = trimesh.load(out / "lattice.stl")
+    assert len(mesh.split(only_watertight=True)) == 2
+    # --bodies largest keeps the box alone.
+    assert main([*argv[:-3], "--bodies", "largest", "--out", str(tmp_path / "o2"), "-q"]) == 0
+    rep2 = json.loads((tmp_path / "o2" / "report.json").read_text())
+    assert len(rep2["bodies"]) == 1 and rep2["bodies"][0]["area"] == pytest.approx(a.area, rel=1e-6)
+
+
+def test_face_selectors(tmp_path):
+    part = _plate()
+    step = tmp_path / "plate.step"
+    cq.exporters.export(part, str(step))
+    top_area = part.faces(">Z").val().Area()
+    cfg = Config(cell_size=4, offset=2, faces=">Z")
+    p = prepare(step, cfg)
+    assert len(p.bodies) == 1 and p.surface.area == pytest.approx(top_area, rel=2e-3)
+    assert p.bodies[0].closed and "inside" in p.bodies[0].rule  # from a closed part: the layer goes under the top skin
+    assert np.all(p.surface.normals[:, 2] < -0.999)  # wound towards the material
+    stl = _stl(part, tmp_path / "plate.stl")
+    q = prepare(stl, Config(cell_size=4, offset=2, faces="normal:0,0,1:30"))
+    assert q.surface.area == pytest.approx(top_area, rel=2e-3)
+    with pytest.raises(Exception, match="normal:X,Y,Z:DEG"):
+        prepare(stl, Config(cell_size=4, offset=2, faces=">Z"))
+    with pytest.raises(Exception, match="selects no face"):
+        prepare(step, Config(cell_size=4, offset=2, faces="%SPHERE"))
+
+
+def test_default_diameter_shrinks_with_a_warning_where_struts_would_touch(tmp_path, caplog):
+    stl = _stl(_plate(), tmp_path / "plate.stl")
+    out = tmp_path / "o"
+    assert main(["run", stl, "--cell-size", "5", "--offset", "2.5", "--stl-only", "--out", str(out), "-q"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    d = rep["lattice"]["strut_diameter"]["nominal"]
+    assert d <= 0.12 * 5 and d < rep["lattice"]["largest_sensible_diameter"]
+    assert rep["stl"]["ok"]
+
+
+def test_plugin_faces_of_a_solid_get_the_layer_under_their_skin():
+    import cqcell.api  # noqa: F401  registers the plugin
+
+    box = cq.Workplane().box(30, 20, 10)
+    lat = box.faces(">Z").cqcellLattice(cell_size=4.0, offset=2.0, cell="bcc", strut_diameter=0.3, stl_only=True)
+    nodes = lat.graph.nodes
+    assert nodes[:, 2].max() <= 5.0 + 1e-9 and nodes[:, 2].min() == pytest.approx(3.0, abs=1e-6)  # between the top and 2 below it
+    assert lat.report["bodies"][0]["closed"]
+
+
+def test_iges_reader(tmp_path):
+    from OCP.IGESControl import IGESControl_Writer
+
+    part = cq.Workplane().box(20, 10, 5)
+    path = tmp_path / "box.igs"
+    w = IGESControl_Writer("MM", 1)
+    w.AddShape(part.val().wrapped)
+    w.ComputeModel()
+    assert w.Write(str(path))
+    inp = read_input(path, Config(cell_size=2, offset=1))
+    assert inp.source == "brep" and len(np.unique(inp.face_ids)) == 6
+
+
+def test_two_solids_in_a_step_give_two_valid_solids(tmp_path):
+    a = cq.Workplane().box(8, 8, 8).val()
+    b = cq.Workplane().center(20, 0).box(8, 8, 8).val()
+    step = tmp_path / "two.step"
+    cq.exporters.export(cq.Workplane().add(cq.Compound.makeCompound([a, b])), str(step))
+    out = tmp_path / "o"
+    argv = ["run", str(step), "--cell-size", "4", "--offset", "1.5", "--cell", "simple_cubic", "--strut-diameter", "0.4"]
+    assert main([*argv, "--out", str(out), "-q"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert len(rep["bodies"]) == 2 and rep["brep"]["step_reimport"]["solids"] == 2 and rep["brep"]["step_reimport"]["ok"]
+    shape = cq.importers.importStep(str(out / "lattice.step"))
+    solids = shape.solids().vals()
+    assert len(solids) == 2 and all(s.isValid() for s in solids)
+    # Each solid lies in its own box, give or take its node spheres (at most 3 strut radii): the layer went into the material.
+    centres = sorted(round(s.Center().x) for s in solids)
+    assert centres == [0, 20]
+    for s in solids:
+        bb = s.BoundingBox()
+        assert max(bb.xlen, bb.ylen, bb.zlen) <= 8 + 2 * 3 * 0.2
