@@ -324,6 +324,27 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     )
 
 
+def _reader_normals(tri: np.ndarray) -> np.ndarray:
+    """(f, 3) float32 unit normals of float32 triangles (f, 3, 3), rounded as admesh computes them.
+
+    For a well-shaped facet every rounding gives the same normal. For a needle
+    whose shortest edge the link condition kept from collapsing, float32 and
+    float64 arithmetic disagree by more than a reader's 1e-3 tolerance; the
+    edge vectors are then differenced in float32 and each component's first
+    product rounded to float32, as admesh (0.98) does, so that it finds
+    nothing to fix.
+    """
+    d1 = (tri[:, 1] - tri[:, 0]).astype(np.float64)
+    d2 = (tri[:, 2] - tri[:, 0]).astype(np.float64)
+
+    def component(i: int, j: int) -> np.ndarray:
+        return (d1[:, i] * d2[:, j]).astype(np.float32).astype(np.float64) - d2[:, i] * d1[:, j]
+
+    n = np.stack([component(1, 2), component(2, 0), component(0, 1)], axis=1).astype(np.float32).astype(np.float64)
+    norm = np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
+    return np.divide(n, norm, out=np.zeros_like(n), where=norm > 1e-12).astype(np.float32)
+
+
 def stl_bytes(vertices: np.ndarray, faces: np.ndarray, header: bytes = b"cqcell lattice") -> bytes:
     """Binary STL whose facet normals are computed from the float32 vertices it stores.
 
@@ -333,9 +354,7 @@ def stl_bytes(vertices: np.ndarray, faces: np.ndarray, header: bytes = b"cqcell 
     """
     v = np.asarray(vertices, dtype=np.float32)
     tri = np.stack([gather(v, faces[:, k]) for k in range(3)], axis=1)
-    n = cross_rows(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    norm = row_norms(n)[:, None]
-    n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+    n = _reader_normals(tri)
     rec = np.zeros(len(faces), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
     rec["n"] = n
     rec["v"] = tri
