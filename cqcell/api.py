@@ -12,7 +12,10 @@ def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", stru
     Parameters
     ----------
     surface : path, (f, 3, 3) array, trimesh.Trimesh, cq.Workplane or cq.Shape
-        The surface; its normals (or the faces' normals) give the offset side.
+        The surface or part: a mesh file (STL, OBJ, PLY, OFF, 3MF, GLB) or a
+        B-rep file (STEP, IGES, BREP), triangles, or CadQuery shapes. A closed
+        part gets its layer inside the material (``side="out"``: outside);
+        an open surface along its normals (``flip=True``: against them).
     cell_size, offset : float
         Element side L and layer thickness D, model units.
     cell : str

@@ -33,6 +33,7 @@ from .surface.sampling import Samples, estimate_sample_count, sample
 from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
 from .truss.graph import LatticeGraph, build_graph, check_graph, clearance
+from .truss.hubs import pieces as lattice_pieces
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -324,9 +325,11 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     stage; :func:`write_outputs` collects the result.
     """
     cfg, g, report = res.config, res.graph, res.report
-    pieces = report["lattice"]["checks"]["components"]  # one solid and one shell per connected piece
     _guard_memory(len(g.struts), cfg.stl_only, report)
     layout = hub_layout_of(res)
+    # One solid and one shell per connected piece; spheres that touch join pieces the graph keeps apart.
+    pieces = lattice_pieces(len(g.nodes), g.struts, layout.labels)
+    report["lattice"]["pieces"] = pieces
     with_nodes = cfg.nodes is NodeMode.SPHERE
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
@@ -376,14 +379,15 @@ def solve_density(res: Result, rho: float, iterations: int = 3) -> float:
     vol_cells = res.report["lattice"]["cell_volume"]
     for _ in range(iterations):
         assign_radii(g, None, d, res.config.layers)
+        layout = hub_layout_of(res)
         mesh, _ = lattice_mesh(
             g.nodes,
             g.struts,
             g.radii_ends,
-            hub_layout_of(res),
+            layout,
             res.config.nodes is NodeMode.SPHERE,
             res.config.segments,
-            res.report["lattice"]["checks"]["components"],
+            lattice_pieces(len(g.nodes), g.struts, layout.labels),
         )
         measured = mesh.volume / vol_cells
         if abs(measured - rho) < 1e-3 * rho:
@@ -489,7 +493,7 @@ def write_outputs(
             with _timed(res.report, "write_step"):
                 write_step(res.solid.shape, stage.path(step_name), cfg.units.value)
             with _timed(res.report, "check_step"):
-                chk = check_step(stage.path(step_name), res.solid.volume, expected_solids=res.report["lattice"]["checks"]["components"])
+                chk = check_step(stage.path(step_name), res.solid.volume, expected_solids=res.report["lattice"]["pieces"])
         res.report.setdefault("brep", {})["step_reimport"] = chk
         if not chk["ok"]:
             from .errors import ExportError

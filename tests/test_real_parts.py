@@ -212,3 +212,29 @@ def test_two_solids_in_a_step_give_two_valid_solids(tmp_path):
     for s in solids:
         bb = s.BoundingBox()
         assert max(bb.xlen, bb.ylen, bb.zlen) <= 8 + 2 * 3 * 0.2
+
+
+def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path):
+    """Short struts in thinned cells overlap their neighbours' cut rings: those hubs merge, and nothing falls back."""
+    import shutil
+    import subprocess
+
+    from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, write_mesh
+    from cqcell.pipeline import Stage, hub_layout_of, run
+
+    block = cq.Workplane().box(30, 20, 12).faces(">Z").workplane().hole(3)
+    stl = _stl(block, tmp_path / "block.stl")
+    res = run(stl, Config(cell_size=4, offset=2, stl_only=True), None, until=Stage.LATTICE, figures=False)
+    how = res.report["stl"]
+    assert how["method"] == "stitched" and how["struts_merged_into_hubs"] > 0 and how["ok"], how
+    g = res.graph
+    ref = clean_mesh(lattice_manifold(g.nodes, g.struts, g.radii_ends, hub_layout_of(res).R, 24), 1.0)
+    assert abs(check_mesh(res.stl_mesh).volume / ref.volume - 1) < 5e-3
+    if shutil.which("admesh") is None:
+        pytest.skip("admesh is not installed (Debian package admesh; .ci/run installs it)")
+    path = tmp_path / "l.stl"
+    write_mesh(res.stl_mesh, path)
+    out = subprocess.run(["admesh", str(path)], capture_output=True, text=True, check=True).stdout
+    fields = {k.strip(): v.strip().split()[0] for k, v in (line.split(":", 1) for line in out.splitlines() if ":" in line)}
+    for key in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Normals fixed", "Degenerate facets"):
+        assert fields[key] == "0", (key, out)

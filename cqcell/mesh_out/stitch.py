@@ -101,8 +101,10 @@ def stitched_lattice(
     faces : (f, 3) int
         Outward wound.
     stats : dict
-        ``clean_nodes``, ``union_hubs``, and ``first_union_face``: faces from
-        there on come from boolean unions (the others have no needles).
+        ``clean_nodes``, ``union_hubs``, ``struts_merged_into_hubs`` (struts
+        whose cut ring a hub's other pieces overlapped, so that the hubs at
+        both ends became one), and ``first_union_face``: faces from there on
+        come from boolean unions (the others have no needles).
     """
     n = segments
     k = polygon_scale(n)
@@ -121,10 +123,12 @@ def stitched_lattice(
     clean = clean_nodes(len(nodes), struts, layout.labels, h, u, t_end, rho_end, 0.02 * gap) if with_nodes else np.zeros(len(nodes), bool)
     layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
     unions: dict = {}  # hub unions by their pieces, so that a retry unites only the hubs it changed
+    merged_struts = 0
     for _ in range(8):
         split = layout.split(struts)
         try:
-            return _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions)
+            v, f, stats = _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions)
+            return v, f, stats | {"struts_merged_into_hubs": merged_struts}
         except _NodeFailed as exc:
             clean[exc.nodes] = False  # build them as unions instead
         except _HubFailed as exc:
@@ -136,6 +140,7 @@ def stitched_lattice(
                 labels[labels == b] = a
             merged = np.isin(labels, labels[struts[exc.struts].ravel()])
             clean[merged] = False
+            merged_struts += len(exc.struts)
     raise StitchError("node hulls or hub unions kept failing")
 
 

@@ -86,7 +86,9 @@ def offset_png(mesh, offset_points: np.ndarray, path, scale: np.ndarray | None =
     if thinned:
         title = f"Surface mesh (grey) and offset mesh: {thinned} of {len(kept)} elements thinned"
     ax = _axes3d(fig, title=title)
-    ax.add_collection3d(Poly3DCollection(polys, facecolors="#bdbdbd", edgecolors="#525252", linewidths=0.2, alpha=0.9))
+    # A thinned layer is often inside a part: draw its surface faint so the layer shows through.
+    alpha = 0.25 if thinned else 0.9
+    ax.add_collection3d(Poly3DCollection(polys, facecolors="#bdbdbd", edgecolors=(0.3, 0.3, 0.3, 0.3), linewidths=0.2, alpha=alpha))
     if thinned:
         colors = plt.get_cmap("plasma")(np.clip(kept, 0, 1))
         colors[:, 3] = np.where(kept < 0.999, 0.85, 0.2)

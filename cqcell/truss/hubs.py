@@ -110,6 +110,26 @@ def _groups(nodes, struts, R, free, min_free) -> np.ndarray:
     return labels
 
 
+def pieces(n_nodes: int, struts: np.ndarray, labels: np.ndarray) -> int:
+    """How many separate solids a lattice makes: struts join their nodes, and so does a hub (touching spheres).
+
+    Parameters
+    ----------
+    n_nodes : int
+    struts : (m, 2) int
+    labels : (n,) int
+        Hub of each node (:attr:`HubLayout.labels`).
+    """
+    used = np.unique(struts)
+    first = np.full(labels.max() + 1, -1, dtype=np.int64)
+    first[labels[used][::-1]] = used[::-1]  # one node per hub, to tie the hub's other nodes to
+    ties = np.stack([used, first[labels[used]]], axis=1)
+    edges = np.vstack([struts, ties])
+    g = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_nodes, n_nodes))
+    _, comp = connected_components(g, directed=False)
+    return int(len(np.unique(comp[used])))
+
+
 def end_rings(struts: np.ndarray, radii_ends: np.ndarray, R: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Where each strut's surface meets its end spheres.
 
