@@ -8,8 +8,9 @@ or the part's wall thickness, whichever is smaller, and an offset of half
 the cell. It prints, for each part: success, wall time, struts, % triangles
 of the surface mesh, thinned and left-out cells, the default strut diameter,
 and what ``admesh`` makes of the STL (edges fixed, facets removed / added /
-reversed, normals fixed, parts). The N smallest CAD parts (``--step``, 3 by
-default) also build the STEP, and it is re-imported and checked.
+reversed, normals fixed, parts). The N CAD parts with the smallest
+lattices (fewest cells, area / L^2; ``--step``, 3 by default) also build the
+STEP, and it is re-imported and checked.
 
 The CAD parts are built here with CadQuery. ``--models DIR`` adds
 ``spot.obj`` and ``rocker-arm.obj`` from DIR when they are there.
@@ -113,15 +114,20 @@ def _mesh_parts(tmp: Path) -> dict:
     return out
 
 
-def _settings(path: Path, wall: float | None) -> tuple[float, float]:
-    """Cell size: 1/20 of the bounding-box diagonal or the wall thickness, whichever is smaller; offset half of it."""
+def _settings(path: Path, wall: float | None) -> tuple[float, float, float]:
+    """Cell size: 1/20 of the bounding-box diagonal or the wall thickness, whichever is smaller; offset half of it.
+
+    Returns the cell size, the offset and the estimated number of cells (area / L^2).
+    """
     from cqcell.config import Config
     from cqcell.inputs import read_input
 
-    tris = read_input(path, Config(cell_size=1.0, offset=0.5)).triangles.reshape(-1, 3)
-    diag = float(np.linalg.norm(np.ptp(tris, axis=0)))
-    L = diag / 20 if wall is None else min(diag / 20, wall)
-    return float(f"{L:.3g}"), float(f"{L / 2:.3g}")
+    tris = read_input(path, Config(cell_size=1.0, offset=0.5)).triangles
+    corners = tris.reshape(-1, 3)
+    diag = float(np.linalg.norm(np.ptp(corners, axis=0)))
+    L = float(f"{(diag / 20 if wall is None else min(diag / 20, wall)):.3g}")
+    area = float(np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1).sum() / 2)
+    return L, float(f"{L / 2:.3g}"), area / L**2
 
 
 def _admesh(stl: Path) -> str:
@@ -137,7 +143,7 @@ def _admesh(stl: Path) -> str:
 
 
 def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool) -> dict:
-    L, D = _settings(path, wall)
+    L, D, _ = _settings(path, wall)
     folder = out / re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
     shutil.rmtree(folder, ignore_errors=True)
     argv = [sys.executable, "-m", "cqcell", "run", str(path), "--cell-size", str(L), "--offset", str(D), "--out", str(folder), "-q"]
@@ -185,11 +191,14 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     corpus: list[tuple[str, Path, float | None, bool]] = []
     cad = _cad_parts()
-    by_volume = sorted(cad, key=lambda k: cad[k][0].val().Volume())
-    for name, (wp, wall) in cad.items():
-        path = tmp / (re.sub(r"[^a-z0-9]+", "_", name.lower()) + ".step")
-        cq.exporters.export(wp, str(path))
-        corpus.append((f"{name} (STEP)", path, wall, name in by_volume[: args.step]))
+    paths = {}
+    for name, (wp, _) in cad.items():
+        paths[name] = tmp / (re.sub(r"[^a-z0-9]+", "_", name.lower()) + ".step")
+        cq.exporters.export(wp, str(paths[name]))
+    cells = {name: _settings(paths[name], cad[name][1])[2] for name in cad}
+    smallest = sorted(cad, key=cells.get)[: args.step]
+    for name, (_, wall) in cad.items():
+        corpus.append((f"{name} (STEP)", paths[name], wall, name in smallest))
     for name, (path, wall) in _mesh_parts(tmp).items():
         corpus.append((name, path, wall, False))
     if args.models:

@@ -43,6 +43,22 @@ def render(report: dict, figures: list[str]) -> str:
     mesh = report.get("mesh", {})
     parts = ["<h1>cqcell run report</h1>"]
     parts.append("<h2>Parameters</h2>" + _table([(k, _fmt(v, 6, False)) for k, v in cfg.items() if v is not None], ("parameter", "value")))
+    bodies = report.get("bodies", [])
+    if bodies:
+        rows = [
+            (
+                b["index"],
+                "closed part" if b["closed"] else "open surface",
+                b["side_rule"],
+                b["triangles"],
+                _fmt(b["area"]),
+                _fmt(b["part_volume"]),
+            )
+            for b in bodies
+        ]
+        skipped = report.get("input", {}).get("bodies_skipped", 0)
+        note = f"<p>{skipped} more bod{'y' if skipped == 1 else 'ies'} left out by --bodies.</p>" if skipped else ""
+        parts.append("<h2>Bodies</h2>" + _table(rows, ("body", "kind", "side rule", "triangles", "area", "part volume")) + note)
     t = report.get("timings_s", {})
     parts.append("<h2>Stage timings</h2>" + _table([(k, f"{v:.3f} s") for k, v in t.items()], ("stage", "time")))
     if mesh:
@@ -69,6 +85,15 @@ def render(report: dict, figures: list[str]) -> str:
                 ("nearest node to the surface", _fmt(sd["min"], 6)),
             ]
         rows.append((f"{off.get('method', '')} offset time", f"{off.get('seconds', 0):.3f} s"))
+        th = off.get("thinning")
+        if th:
+            rows += [
+                ("layer thickness: min", _fmt(th["thickness_min"])),
+                ("layer thickness: 5th percentile", _fmt(th["thickness_p5"])),
+                ("layer thickness: median", _fmt(th["thickness_median"])),
+                ("elements thinned where the exact offset folds", th["thinned_elements"]),
+                ("elements left out (too thin for a cell)", th["elements_left_out"]),
+            ]
         parts.append("<h2>Offset quality (Table 4-5)</h2>" + _table(rows, ("output", "value")))
     for key, title in (("lattice", "Lattice"), ("brep", "B-rep"), ("stl", "STL"), ("fem", "Finite elements")):
         sec = report.get(key)
