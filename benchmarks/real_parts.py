@@ -142,7 +142,7 @@ def _admesh(stl: Path) -> str:
     return "fixed {} / removed {} / added {} / reversed {} / normals {}, parts {}".format(*vals)
 
 
-def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool) -> dict:
+def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool, timeout: float) -> dict:
     L, D, _ = _settings(path, wall)
     folder = out / re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
     shutil.rmtree(folder, ignore_errors=True)
@@ -150,7 +150,10 @@ def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool) -
     if not step:
         argv.append("--stl-only")
     t0 = time.perf_counter()
-    p = subprocess.run(argv, capture_output=True, text=True)
+    try:
+        p = subprocess.run(argv, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"name": name, "L": L, "D": D, "status": -1, "seconds": timeout, "step": step, "error": f"stopped after {timeout:g} s"}
     wall_s = time.perf_counter() - t0
     row = {"name": name, "L": L, "D": D, "status": p.returncode, "seconds": wall_s, "step": step}
     errors = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
@@ -182,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--models", type=Path, help="folder with spot.obj and rocker-arm.obj (optional)")
     ap.add_argument("--only", help="comma list of part names (substrings) to run")
     ap.add_argument("--out", type=Path, help="keep the outputs here (default: a temporary folder)")
-    ap.add_argument("--step", type=int, default=3, help="build the STEP for the N smallest CAD parts (default 3)")
+    ap.add_argument("--step", type=int, default=3, help="build the STEP for the N CAD parts with the fewest cells (default 3)")
+    ap.add_argument("--timeout", type=float, default=600, help="stop a part after this many seconds (default 600)")
     args = ap.parse_args(argv)
     import cadquery as cq
 
@@ -214,15 +218,16 @@ def main(argv: list[str] | None = None) -> int:
         f"{'thinned':>7s} {'left out':>8s} {'d':>6s}  admesh / STEP"
     )
     for name, path, wall, step in corpus:
-        r = run_part(name, path, wall, out, step)
+        r = run_part(name, path, wall, out, step, args.timeout)
         rows.append(r)
         if r["status"] != 0:
-            print(f"{name:44s} {r['L']:6g} {r['D']:6g} {'no':>3s} {r['seconds']:6.1f}s  exit {r['status']}: {r['error']}")
+            print(f"{name:44s} {r['L']:6g} {r['D']:6g} {'no':>3s} {r['seconds']:6.1f}s  exit {r['status']}: {r['error']}", flush=True)
             continue
         extra = r["admesh"] + (f"; STEP {r['step_check']}" if step else "")
         print(
             f"{name:44s} {r['L']:6g} {r['D']:6g} {'yes':>3s} {r['seconds']:6.1f}s {r['bodies']:6d} {r['struts']:7d} "
-            f"{r['tris']:6.1f} {r['thinned']:7d} {r['left_out']:8d} {r['diameter']:6.3g}  {extra}"
+            f"{r['tris']:6.1f} {r['thinned']:7d} {r['left_out']:8d} {r['diameter']:6.3g}  {extra}",
+            flush=True,
         )
     ok = sum(r["status"] == 0 for r in rows)
     print(

@@ -362,6 +362,12 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     with _timed(report, "stl"):
         mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, pieces)
     check = how.pop("check")
+    if check.cavities:
+        log.warning(
+            "the lattice encloses %d void(s) where struts and node spheres close around empty space (thin walls whose two "
+            "layers meet); powder or resin stays trapped there: a smaller --cell-size or --offset avoids it",
+            check.cavities,
+        )
     report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))} | how
     res.stl_check = check
     res.stl_mesh = mesh

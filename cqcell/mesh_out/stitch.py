@@ -133,7 +133,10 @@ def stitched_lattice(
             clean[exc.nodes] = False  # build them as unions instead
         except _HubFailed as exc:
             # A cut ring that another piece of its hub overlaps cannot be kept: the strut goes whole into
-            # one hub with the node at its other end, and only that hub is united again.
+            # one hub with the node at its other end, and only that hub is united again. That is a local
+            # repair; when a large share of the struts fail, merging would grow hubs into most of the lattice.
+            if len(exc.struts) > 0.02 * len(struts):
+                raise StitchError(f"the cut rings of {len(exc.struts)} of {len(struts)} struts overlapped their hubs") from None
             labels = layout.labels
             for s in exc.struts:
                 a, b = labels[struts[s, 0]], labels[struts[s, 1]]

@@ -40,6 +40,7 @@ class MeshCheck:
     degenerate: int
     open_edges: int
     overused_edges: int
+    cavities: int = 0
     expected_bodies: int = 1
 
     @property
@@ -306,9 +307,14 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     used = np.bincount(f.ravel(), minlength=nv) > 0
     g = coo_matrix((np.ones(len(a)), (a, b)), shape=(nv, nv))
     _, label = connected_components(g, directed=False)
-    bodies = int(np.count_nonzero(np.bincount(label[used])))
     p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
-    vol = float(np.einsum("ij,ij->i", p0, cross_rows(p1, p2)).sum() / 6.0)
+    signed = np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
+    vol = float(signed.sum())
+    # A shell wound inwards (negative volume) bounds a void enclosed by the solid: a cavity, not a body.
+    shell_volume = np.bincount(label[f[:, 0]], weights=signed, minlength=nv)
+    shells = np.flatnonzero(np.bincount(label[used], minlength=nv))
+    bodies = int(np.count_nonzero(shell_volume[shells] > 0))
+    cavities = int(len(shells) - bodies)
     v32 = np.asarray(v, dtype=np.float32).astype(np.float64)
     q0, q1, q2 = (gather(v32, f[:, k]) for k in range(3))
     area2 = row_norms(cross_rows(q1 - q0, q2 - q0))
@@ -318,6 +324,7 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
         bodies=bodies,
         volume=vol,
         degenerate=int(np.count_nonzero(area2 <= 0.0)),
+        cavities=cavities,
         open_edges=open_edges,
         overused_edges=overused,
         expected_bodies=expected_bodies,
