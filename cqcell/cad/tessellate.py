@@ -115,8 +115,3 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
         raise InputError("the part's faces gave no triangles; check the file's units and that it holds surfaces")
     selected = np.array([any(f.isSame(c) for c in chosen) for f in faces]) if selector else None
     return MeshInput(np.concatenate(tris), np.concatenate(face_ids), np.concatenate(body_ids), "brep", faces, selected)
-
-
-def read_brep_input(path: str | os.PathLike, tolerance: float, selector: str | None = None) -> MeshInput:
-    """Read and tessellate a B-rep file; see :func:`tessellate`."""
-    return tessellate([read_brep(path)], tolerance, selector=selector)
