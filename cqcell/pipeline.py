@@ -298,6 +298,12 @@ def default_diameter(cell_size: float, spacing: float, at: str) -> float:
     if nominal < 0.9 * spacing:
         return nominal
     d = 0.9 * spacing
+    if d < 0.02 * cell_size:
+        # Struts this thin would print as nothing: say where the cells are too thin instead of building them.
+        raise InputError(
+            f"struts of neighbouring cells come within {spacing:.3g} of each other near {at}, where the layer is thinned, "
+            f"so the largest strut that keeps them apart ({d:.3g}) is under 2 % of the cell size; use a smaller --cell-size"
+        )
     log.warning(
         "the default strut diameter is %.4g, not 12 %% of the cell size (%.4g), so that neighbouring struts stay apart "
         "(the closest are %.4g apart near %s, where the layer is thin); give --strut-diameter to choose",
