@@ -510,7 +510,9 @@ def write_outputs(
         if not chk["ok"]:
             from .errors import ExportError
 
-            raise ExportError(f"{step_name} did not re-import as one valid solid of the same volume ({chk})")
+            raise ExportError(
+                f"{step_name} did not re-import as {res.report['lattice']['pieces']} valid solid(s) of the same volume ({chk})"
+            )
     files.write_json(stage.path("report.json"), res.report)
     if figures:
         from .report.html import write_report
