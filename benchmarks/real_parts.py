@@ -168,7 +168,7 @@ def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool, t
         struts=rep["lattice"]["struts"],
         tris=rep["mesh"].get("percent_tris"),
         thinned=th["thinned_elements"],
-        left_out=th["elements_left_out"],
+        left_out=th["elements_left_out"] + rep["lattice"].get("elements_left_out_crowded", 0),
         elements=rep["mesh"]["quads"] + rep["mesh"]["tris"] if "quads" in rep["mesh"] else None,
         diameter=rep["lattice"]["strut_diameter"]["nominal"],
         stl_method=rep["stl"].get("method"),
@@ -235,6 +235,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{sum(r.get('stl_method') == 'batch union' for r in rows)}"
     )
     (out / "real_parts.json").write_text(json.dumps(rows, indent=1))
+    if args.out is None:
+        shutil.rmtree(tmp, ignore_errors=True)
     return 0 if ok == len(rows) else 1
 
 

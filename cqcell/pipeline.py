@@ -32,8 +32,9 @@ from .surface.repair import RepairReport
 from .surface.sampling import Samples, estimate_sample_count, sample
 from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
-from .truss.graph import LatticeGraph, build_graph, check_graph, clearance
+from .truss.graph import LatticeGraph, build_graph, check_graph
 from .truss.hubs import pieces as lattice_pieces
+from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -216,8 +217,7 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
         )
         mesh = without_elements(mesh, offsets.bad_elements)
     with _timed(report, "cells"):
-        # Bodies are wound towards their layer's side, so cells always grow along the normals.
-        cells = build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, 1)
+        cells = _cells(mesh, offsets)
     report["offset"] = offset_statistics(surface, mesh.points, offsets.layers, cfg.offset)
     report["offset"].update(method=offsets.method.value, seconds=offsets.seconds)
     report["offset"]["thinning"] = thinning_statistics(offsets, mesh, cfg.offset * cfg.layers)
@@ -231,13 +231,25 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
     return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared)
 
 
+def _cells(mesh, offsets):
+    # Bodies are wound towards their layer's side, so cells always grow along the normals.
+    return build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, 1)
+
+
 def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None) -> None:
     """Lattice graph, strut diameters (constant, graded or for a target density) and its checks."""
     cfg = res.config
     report = res.report
+    template = get_template(cfg.cell, cfg.templates)
     with _timed(report, "graph"):
-        template = get_template(cfg.cell, cfg.templates)
         g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
+    grading = grading if grading is not None else cfg.strut_grading
+    given = strut_diameter if strut_diameter is not None else cfg.strut_diameter
+    left_out = 0
+    if grading is None and cfg.target_density is None:
+        # A few distorted cells must not set the diameter of the whole lattice: leave them out.
+        wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
+        g, left_out = _without_crowded_cells(res, g, template, wanted)
     report.setdefault("estimates", {})["struts"] = int(len(g.struts))
     vol_cells = cell_volume(res.cells)
     spacing, where = clearance(g.nodes, g.struts)
@@ -246,8 +258,6 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         raise InputError(
             f"struts of neighbouring cells meet near {at}, where the layer is too thin for its cells; use a smaller --cell-size"
         )
-    grading = grading if grading is not None else cfg.strut_grading
-    given = strut_diameter if strut_diameter is not None else cfg.strut_diameter
     d = given if given is not None else default_diameter(cfg.cell_size, spacing, at)
     if cfg.target_density is not None and grading is None:
         d = diameter_for_density(g, vol_cells, cfg.target_density)
@@ -272,6 +282,7 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         "struts": int(len(g.struts)),
         "strut_diameter": {"min": float(2 * g.radii_ends.min()), "max": dmax, "nominal": float(d)},
         "largest_sensible_diameter": spacing,
+        "elements_left_out_crowded": left_out,
         "shortest_strut": float(g.lengths.min()),
         "struts_shorter_than_diameter": int(np.count_nonzero(g.lengths < 2 * g.radii)),
         "checks": rep.as_dict(),
@@ -292,27 +303,37 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     res.graph, res.template = g, template
 
 
-def default_diameter(cell_size: float, spacing: float, at: str) -> float:
-    """12 % of the cell size, or less where neighbouring struts would touch (with a warning)."""
-    nominal = 0.12 * cell_size
-    if nominal < 0.9 * spacing:
-        return nominal
-    d = 0.9 * spacing
-    if d < 0.02 * cell_size:
-        # Struts this thin would print as nothing: say where the cells are too thin instead of building them.
-        raise InputError(
-            f"struts of neighbouring cells come within {spacing:.3g} of each other near {at}, where the layer is thinned, "
-            f"so the largest strut that keeps them apart ({d:.3g}) is under 2 % of the cell size; use a smaller --cell-size"
-        )
+def _without_crowded_cells(res: Result, g: LatticeGraph, template, diameters: np.ndarray) -> tuple[LatticeGraph, int]:
+    """The graph without the few cells that would crowd their struts closer than the largest diameter it can keep.
+
+    A lattice crowded everywhere is returned as it is, for a thinner strut
+    or a clear error. ``res.mesh`` and ``res.cells`` lose the same cells.
+
+    Parameters
+    ----------
+    diameters : (k,) float
+        Candidate clearances, largest first (see :func:`~cqcell.truss.spacing.crowded_cells`).
+
+    Returns
+    -------
+    graph : LatticeGraph
+    left_out : int
+        Surface elements left out (cells per element: the layers).
+    """
+    kept, elements = crowded_cells(g, res.mesh.n_elements, diameters)
+    if len(elements) == 0:
+        return g, 0
+    cfg = res.config
     log.warning(
-        "the default strut diameter is %.4g, not 12 %% of the cell size (%.4g), so that neighbouring struts stay apart "
-        "(the closest are %.4g apart near %s, where the layer is thin); give --strut-diameter to choose",
-        d,
-        nominal,
-        spacing,
-        at,
+        "left out %d cell(s) whose struts would come within %.3g of the struts of a neighbouring cell (distorted "
+        "cells where the layer is thinned or squeezed); a smaller --cell-size keeps them",
+        len(elements) * cfg.layers,
+        kept,
     )
-    return d
+    res.mesh = without_elements(res.mesh, elements)
+    res.cells = _cells(res.mesh, res.offsets)
+    res.report["cells"] = cell_statistics(res.cells)
+    return build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size), len(elements)
 
 
 def hub_layout_of(res: Result):

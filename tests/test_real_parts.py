@@ -18,7 +18,7 @@ from cqcell.config import Config
 from cqcell.inputs import prepare, read_input
 from cqcell.pipeline import mesh_stage
 
-from .conftest import write_binary_stl
+from .conftest import DATA, write_binary_stl
 
 
 def _plate(holes: float = 6.5) -> cq.Workplane:
@@ -238,3 +238,26 @@ def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tm
     fields = {k.strip(): v.strip().split()[0] for k, v in (line.split(":", 1) for line in out.splitlines() if ":" in line)}
     for key in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Normals fixed", "Degenerate facets"):
         assert fields[key] == "0", (key, out)
+
+
+def test_a_few_crowded_cells_are_left_out_instead_of_shrinking_every_strut(caplog):
+    """Fandisk at 1/20 of its diagonal: squeezed cells near its sharp edges bring struts within 1e-5 L."""
+    from cqcell.pipeline import graph_stage
+    from cqcell.truss.spacing import CROWDED_SHARE, clearance, strut_distances
+
+    L = 0.123
+    cfg = Config(cell_size=L, offset=L / 2)
+    res = mesh_stage(prepare(str(DATA / "fandisk.ply"), cfg), cfg, {})
+    n_before = res.mesh.n_elements
+    caplog.set_level("WARNING")
+    graph_stage(res)
+    lat = res.report["lattice"]
+    left = lat["elements_left_out_crowded"]
+    assert 0 < left <= CROWDED_SHARE * n_before
+    assert res.mesh.n_elements == n_before - left and len(res.cells.hexes) + len(res.cells.wedges) == res.mesh.n_elements
+    d = lat["strut_diameter"]["nominal"]
+    assert d >= 0.05 * L  # not the 4e-5 L that one crowded pair would have set
+    g = res.graph
+    _, dist = strut_distances(g.nodes, g.struts)
+    assert dist.min() > d and clearance(g.nodes, g.struts)[0] == pytest.approx(dist.min())
+    assert any("whose struts would come within" in r.getMessage() for r in caplog.records)

@@ -63,6 +63,9 @@ class LatticeGraph:
     layer : (m,) int
         Cell layer of each strut.
     dropped_zero_length : int
+    owners : (k, 2) int
+        (strut, surface element) for every cell that holds the strut; elements
+        are numbered quads first, then triangles, as in the surface mesh.
     radii : (m,) float
         Strut radii once a diameter is assigned.
     radii_ends : (m, 2) float
@@ -76,6 +79,7 @@ class LatticeGraph:
     on_boundary: np.ndarray
     layer: np.ndarray
     dropped_zero_length: int = 0
+    owners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
     radii_ends: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
@@ -85,6 +89,11 @@ class LatticeGraph:
 
     def degree(self) -> np.ndarray:
         return np.bincount(self.struts.ravel(), minlength=len(self.nodes))
+
+    def elements_of(self, struts: np.ndarray) -> np.ndarray:
+        """(e,) int: the surface elements whose cells hold any of ``struts`` (k,) int."""
+        hit = np.isin(self.owners[:, 0], struts)
+        return np.unique(self.owners[hit, 1])
 
 
 def _exterior_sides(quads: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -132,11 +141,11 @@ def build_graph(cells: Cells, template: Template, quads: np.ndarray, tris: np.nd
     """
     ext_q, ext_t = _exterior_sides(quads, tris)
     hex_map, wedge_map = _SIDE_MAPS[cells.side]
-    parts_nodes, parts_bnd, parts_h, parts_struts, parts_rel, parts_layer = [], [], [], [], [], []
+    parts_nodes, parts_bnd, parts_h, parts_struts, parts_rel, parts_layer, parts_elem = [], [], [], [], [], [], []
     offset = 0
-    for conn, layer_of, elem_of, pattern, faces, ext, side_map in (
-        (cells.hexes, cells.hex_layer, cells.hex_element, template.hex, _HEX_FACES, ext_q, hex_map),
-        (cells.wedges, cells.wedge_layer, cells.wedge_element, template.prism, _WEDGE_FACES, ext_t, wedge_map),
+    for conn, layer_of, elem_of, first_elem, pattern, faces, ext, side_map in (
+        (cells.hexes, cells.hex_layer, cells.hex_element, 0, template.hex, _HEX_FACES, ext_q, hex_map),
+        (cells.wedges, cells.wedge_layer, cells.wedge_element, len(quads), template.prism, _WEDGE_FACES, ext_t, wedge_map),
     ):
         if len(conn) == 0:
             continue
@@ -149,6 +158,7 @@ def build_graph(cells: Cells, template: Template, quads: np.ndarray, tris: np.nd
         parts_struts.append(s)
         parts_rel.append(np.tile(pattern.radii, len(conn)))
         parts_layer.append(np.repeat(layer_of, len(pattern.struts)))
+        parts_elem.append(np.repeat(elem_of + first_elem, len(pattern.struts)))
         offset += len(m)
     allnodes = np.vstack(parts_nodes)
     first, index_map = cluster_points(allnodes, 1e-7 * cell_size)
@@ -160,8 +170,9 @@ def build_graph(cells: Cells, template: Template, quads: np.ndarray, tris: np.nd
     struts = index_map[np.vstack(parts_struts)]
     rel = np.concatenate(parts_rel)
     layer = np.concatenate(parts_layer)
+    elem = np.concatenate(parts_elem)
     zero = struts[:, 0] == struts[:, 1]
-    struts, rel, layer = struts[~zero], rel[~zero], layer[~zero]
+    struts, rel, layer, elem = struts[~zero], rel[~zero], layer[~zero], elem[~zero]
     key = np.sort(struts, axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
     inv = inv.ravel()
@@ -177,6 +188,7 @@ def build_graph(cells: Cells, template: Template, quads: np.ndarray, tris: np.nd
         on_boundary=bnd,
         layer=layer_u,
         dropped_zero_length=int(np.count_nonzero(zero)),
+        owners=np.unique(np.stack([inv, elem], axis=1), axis=0),
     )
 
 
@@ -244,23 +256,3 @@ def _crossings(nodes: np.ndarray, struts: np.ndarray, radii: np.ndarray) -> int:
     a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
     d = segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
     return int(np.count_nonzero(d < radii[pairs[:, 0]] + radii[pairs[:, 1]]))
-
-
-def clearance(nodes: np.ndarray, struts: np.ndarray) -> tuple[float, np.ndarray]:
-    """Smallest distance between two struts that share no node: the largest diameter that keeps them apart.
-
-    Returns
-    -------
-    distance : float
-        ``inf`` when no two struts are near.
-    where : (3,) float
-        Midpoint of the closest pair's first strut.
-    """
-    lengths = np.linalg.norm(nodes[struts[:, 0]] - nodes[struts[:, 1]], axis=1)
-    pairs = strut_pairs_near(nodes, struts, float(lengths.max()))
-    if len(pairs) == 0:
-        return float("inf"), nodes.mean(axis=0)
-    a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
-    d = segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
-    k = int(np.argmin(d))
-    return float(d[k]), 0.5 * (nodes[a[k, 0]] + nodes[a[k, 1]])

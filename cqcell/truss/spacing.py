@@ -1,0 +1,134 @@
+"""How close struts of neighbouring cells come: the diameter they allow, and the cells that crowd them.
+
+Distorted cells (thinned layers, cells squeezed in tight concave regions)
+can bring two struts that share no node almost into contact. One such pair
+must not set the diameter of the whole lattice: cells that crowd their
+struts closer than a usable diameter are left out instead, and only a
+lattice that is crowded everywhere gets thinner struts.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import segment_segment_distance
+from .graph import LatticeGraph, strut_pairs_near
+
+log = logging.getLogger("cqcell")
+
+NOMINAL = 0.12
+"""Default strut diameter as a fraction of the cell size."""
+THINNEST = 0.02
+"""Fraction of the cell size under which struts would print as nothing."""
+GAP = 0.9
+"""Diameter as a fraction of the clearance: neighbouring struts keep a tenth of it free."""
+CROWDED_SHARE = 0.10
+"""Largest share of the surface elements left out to keep a diameter; beyond it the diameter shrinks."""
+
+
+def strut_distances(nodes: np.ndarray, struts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distances between nearby struts that share no node.
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+
+    Returns
+    -------
+    pairs : (k, 2) int
+        Strut indices of each pair.
+    distance : (k,) float
+    """
+    lengths = np.linalg.norm(nodes[struts[:, 0]] - nodes[struts[:, 1]], axis=1)
+    pairs = strut_pairs_near(nodes, struts, float(lengths.max()) if len(lengths) else 0.0)
+    if len(pairs) == 0:
+        return pairs, np.zeros(0)
+    a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
+    return pairs, segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
+
+
+def clearance(nodes: np.ndarray, struts: np.ndarray) -> tuple[float, np.ndarray]:
+    """Smallest distance between two struts that share no node: the largest diameter that keeps them apart.
+
+    Returns
+    -------
+    distance : float
+        ``inf`` when no two struts are near.
+    where : (3,) float
+        Midpoint of the closest pair's first strut.
+    """
+    pairs, d = strut_distances(nodes, struts)
+    if len(d) == 0:
+        return float("inf"), nodes.mean(axis=0)
+    k = int(np.argmin(d))
+    a = struts[pairs[k, 0]]
+    return float(d[k]), 0.5 * (nodes[a[0]] + nodes[a[1]])
+
+
+def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray) -> tuple[float, np.ndarray]:
+    """The largest of ``diameters`` that leaving out a few cells allows, and those cells.
+
+    Parameters
+    ----------
+    g : LatticeGraph
+    n_elements : int
+        Surface elements (cells per layer) of the lattice.
+    diameters : (k,) float
+        Candidate strut diameters, largest first; struts closer than one of
+        them to a strut they share no node with are crowded at it.
+
+    Returns
+    -------
+    diameter : float
+        The first candidate whose crowded cells stand on at most
+        :data:`CROWDED_SHARE` of the elements; NaN when none does.
+    elements : (e,) int
+        The surface elements whose cells hold a crowded strut.
+    """
+    pairs, dist = strut_distances(g.nodes, g.struts)
+    for d in diameters:
+        elements = g.elements_of(np.unique(pairs[dist < d]))
+        if len(elements) <= CROWDED_SHARE * n_elements:
+            return float(d), elements
+    return float("nan"), np.zeros(0, dtype=np.int64)
+
+
+def default_candidates(cell_size: float) -> np.ndarray:
+    """(8,) float: the clearances a default diameter may ask for, from the nominal one down to the thinnest."""
+    return np.linspace(NOMINAL, THINNEST, 8) * cell_size / GAP
+
+
+def default_diameter(cell_size: float, spacing: float, at: str) -> float:
+    """12 % of the cell size, or less where neighbouring struts would touch (with a warning).
+
+    Parameters
+    ----------
+    cell_size : float
+    spacing : float
+        Clearance of the lattice (see :func:`clearance`).
+    at : str
+        Where the closest struts are, for the messages.
+    """
+    nominal = NOMINAL * cell_size
+    if nominal < GAP * spacing:
+        return nominal
+    d = GAP * spacing
+    if d < THINNEST * cell_size:
+        # Struts this thin would print as nothing: say where the cells are too thin instead of building them.
+        raise InputError(
+            f"struts of neighbouring cells come within {spacing:.3g} of each other near {at}, where the layer is thinned, "
+            f"so the largest strut that keeps them apart ({d:.3g}) is under 2 % of the cell size; use a smaller --cell-size"
+        )
+    log.warning(
+        "the default strut diameter is %.4g, not 12 %% of the cell size (%.4g), so that neighbouring struts stay apart "
+        "(the closest are %.4g apart near %s, where the layer is thin); give --strut-diameter to choose",
+        d,
+        nominal,
+        spacing,
+        at,
+    )
+    return d
