@@ -7,9 +7,11 @@ import subprocess
 
 import numpy as np
 import pytest
+from OCP.TopAbs import TopAbs_SOLID
 
 from cqcell.cad.export import check_step, write_step
 from cqcell.cad.fuse import fuse_lattice
+from cqcell.cad.solids import count, is_valid, volume
 from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, lattice_mesh, write_mesh
 from cqcell.truss.diameter import assign_radii
 from cqcell.truss.graph import build_graph
@@ -261,3 +263,26 @@ def test_flip_caps_removes_flat_triangles_and_keeps_the_mesh_closed():
     assert flipped >= 1 and max_corner(f2) < 179.0
     c = check_mesh(trimesh.Trimesh(v, f2, process=False))
     assert c.watertight and c.winding_consistent and c.bodies == 1
+
+
+def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_path):
+    """A merged hub from a real part: with default frames the STEP reader rebuilds one sphere face open."""
+    import json
+
+    from cqcell.cad.export import read_step, write_step
+    from cqcell.cad.fuse import _build_hub, _fused_hub, _hub_parts
+    from cqcell.cad.seams import reads_back, seam_broken
+
+    from .conftest import DATA
+
+    spec = json.loads((DATA / "seam_hub.json").read_text())
+    spheres = [(np.array(c), r) for c, r in spec["spheres"]]
+    stubs = [(np.array(m), np.array(e), a, b) for m, e, a, b in spec["stubs"]]
+    plain = _fused_hub(_hub_parts(spheres, stubs, -1), 0.0)
+    assert plain is not None and is_valid(plain) and seam_broken(plain)
+    hub = _build_hub(spheres, stubs, 1e-6)
+    write_step(hub, tmp_path / "hub.step")
+    back = read_step(tmp_path / "hub.step")
+    assert count(back, TopAbs_SOLID) == 1 and is_valid(back)
+    assert volume(back) == pytest.approx(volume(plain), rel=1e-4)
+    assert reads_back(hub)

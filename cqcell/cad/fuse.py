@@ -45,6 +45,7 @@ from OCP.TopTools import TopTools_ListOfShape
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from .direct import direct_solids, sphere_frames
+from .seams import reads_back, seam_broken
 from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
@@ -121,30 +122,45 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     return parts + [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
 
 
+def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float) -> TopoDS_Shape | None:
+    """One valid solid from ``parts``, in one fuse or else one part at a time; None when neither gives it."""
+    hub = _try_fuse(parts, fuzzy)
+    if hub is not None and _one_valid_solid(hub):
+        return hub
+    hub = parts[0]
+    for p in parts[1:]:
+        hub = _try_fuse([hub, p], fuzzy)
+        if hub is None or not _one_valid_solid(hub):
+            return None
+    return hub
+
+
 def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """Fuse one hub, validating the result.
 
     OCCT's multi-argument fuse is occasionally sensitive to the last bits of
     its input and returns two solids where adding the same pieces one at a
     time gives one; so a failed one-shot fuse is retried incrementally, then
-    both again with a small fuzzy value. If all of that fails, the spheres
-    are turned so that a pole lies inside a strut hole (up to three ways).
+    both again with a small fuzzy value. If all of that fails, or the hub
+    would not read back from STEP (:mod:`cqcell.cad.seams`), the spheres are
+    turned so that a pole lies inside a strut hole (up to three ways).
     """
+    fallback = None
     for alternative in (-1, 0, 1, 2) if spheres else (-1,):
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
             break
         for fz in (0.0, fuzzy):
-            hub = _try_fuse(parts, fz)
-            if hub is not None and _one_valid_solid(hub):
+            hub = _fused_hub(parts, fz)
+            if hub is None:
+                continue
+            if not seam_broken(hub) or reads_back(hub):
                 return hub
-            hub = parts[0]
-            for p in parts[1:]:
-                hub = _try_fuse([hub, p], fz)
-                if hub is None or not _one_valid_solid(hub):
-                    break
-            else:
-                return hub
+            fallback = fallback if fallback is not None else hub
+            break  # the same frame with a fuzzy value gives the same seam
+    if fallback is not None:
+        # Valid in memory; the re-import check of the whole STEP file reports it if it stays open.
+        return fallback
     c = spheres[0][0] if spheres else stubs[0][1]
     if os.environ.get("CQCELL_DUMP_FAILED_HUB"):
         import pickle

@@ -88,6 +88,11 @@ def lattice_mesh(
         v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
         mesh = trimesh.Trimesh(v, f, process=False)
         check = check_mesh(mesh, bodies)
+        if check.degenerate:
+            # Hulls of squeezed cells can hold needles too: search the whole mesh once.
+            v, f = _float32_safe(v, f, length)
+            mesh = trimesh.Trimesh(v, f, process=False)
+            check = check_mesh(mesh, bodies)
         if check.ok:
             return mesh, {"method": "stitched", "check": check} | info
         reason = f"its check failed ({check.as_dict()})"
