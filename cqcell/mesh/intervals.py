@@ -1,0 +1,102 @@
+"""One interval assignment for a whole patch layout: how many cell sides each curve gets.
+
+Structured patches conform only if every curve is divided once, for all the
+patches that use it, and each four-sided patch has as many segments on a side
+as on the side opposite. That is a small integer program: choose counts
+``n_c >= 1`` closest to ``length_c / L`` (the sum of ``|n_c - length_c / L|``
+is minimised), subject to the patches' equalities and, where a pattern asks
+for it, even sums. ``scipy.optimize.milp`` (HiGHS) solves it exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, milp
+
+from ..errors import MeshError
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Curves and the constraints the patches put on their segment counts.
+
+    Attributes
+    ----------
+    lengths : (c,) float
+        Length of each curve.
+    equal : list of (list of int, list of int)
+        Pairs of curve lists whose counts must sum alike: the opposite sides
+        of a four-sided patch (a side may be several curves).
+    even : list of list of int
+        Curve lists whose counts must sum to an even number.
+    """
+
+    lengths: np.ndarray
+    equal: list[tuple[list[int], list[int]]] = field(default_factory=list)
+    even: list[list[int]] = field(default_factory=list)
+
+
+def quad_constraints(sides: Sequence[Sequence[int]]) -> list[tuple[list[int], list[int]]]:
+    """The two equalities of a four-sided patch whose sides ``sides`` (4 curve lists, in order) bound it."""
+    if len(sides) != 4:
+        raise ValueError(f"a structured patch has 4 sides, not {len(sides)}")
+    return [(list(sides[0]), list(sides[2])), (list(sides[1]), list(sides[3]))]
+
+
+def assign_intervals(layout: Layout, cell_size: float, minimum: int = 1) -> np.ndarray:
+    """Segment counts per curve, closest to ``length / cell_size``, that every patch accepts.
+
+    Parameters
+    ----------
+    layout : Layout
+    cell_size : float
+        Target segment length L.
+    minimum : int
+        Fewest segments on a curve.
+
+    Returns
+    -------
+    counts : (c,) int
+
+    Raises
+    ------
+    MeshError
+        When no assignment satisfies the constraints (a layout error).
+    """
+    target = np.asarray(layout.lengths, float) / float(cell_size)
+    c = len(target)
+    n_even = len(layout.even)
+    # Variables: counts n (c), deviations t >= |n - target| (c), and k with sum = 2 k per even constraint.
+    nv = 2 * c + n_even
+    cost = np.r_[np.zeros(c), np.ones(c), np.zeros(n_even)]
+    rows, lo, hi = [], [], []
+
+    def row() -> np.ndarray:
+        return np.zeros(nv)
+
+    for i in range(c):
+        a = row()
+        a[i], a[c + i] = 1.0, -1.0  # n - t <= target
+        rows.append(a), lo.append(-np.inf), hi.append(target[i])
+        b = row()
+        b[i], b[c + i] = 1.0, 1.0  # n + t >= target
+        rows.append(b), lo.append(target[i]), hi.append(np.inf)
+    for left, right in layout.equal:
+        a = row()
+        np.add.at(a, np.asarray(left, int), 1.0)
+        np.add.at(a, np.asarray(right, int), -1.0)
+        rows.append(a), lo.append(0.0), hi.append(0.0)
+    for j, curves in enumerate(layout.even):
+        a = row()
+        np.add.at(a, np.asarray(curves, int), 1.0)
+        a[2 * c + j] = -2.0
+        rows.append(a), lo.append(0.0), hi.append(0.0)
+    integrality = np.r_[np.ones(c), np.zeros(c), np.ones(n_even)]
+    bounds = Bounds(np.r_[np.full(c, float(minimum)), np.zeros(c), np.zeros(n_even)], np.full(nv, np.inf))
+    res = milp(cost, constraints=LinearConstraint(np.array(rows), lo, hi), integrality=integrality, bounds=bounds)
+    if res.status != 0 or res.x is None:
+        raise MeshError(f"no segment counts satisfy the patch layout ({res.message})")
+    return np.round(res.x[:c]).astype(np.int64)
