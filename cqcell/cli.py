@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import BoundaryMatching, Config, Flattening, NodeMode, OffsetMethod, Side, Units, load_toml
+from .config import BoundaryMatching, Config, Flattening, Mesher, NodeMode, OffsetMethod, Side, Units, load_toml
 from .errors import CqcellError, InputError
 
 log = logging.getLogger("cqcell")
@@ -48,6 +48,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     s.add_argument("--sampling-criterion", type=float, metavar="N", help="sample at the largest bounding-box extent divided by N instead")
     g.add_argument(
         "--flattening", choices=[e.value for e in Flattening], help="partition flattening: lscm (default), arap or the thesis's unfold"
+    )
+    g.add_argument(
+        "--mesher",
+        choices=[e.value for e in Mesher],
+        help="fill partitions by grid squares and band triangles (grid), four-sided ones as structured patches (patches), "
+        "or both, keeping the better mesh (auto, default)",
     )
     g.add_argument(
         "--boundary-matching",
@@ -179,6 +185,7 @@ _FLAG_TO_FIELD = {
     "flattening": "flattening",
     "snap_to_samples": "snap_to_samples",
     "boundary_matching": "boundary_matching",
+    "mesher": "mesher",
     "weld_tolerance": "weld_tolerance",
     "nodes": "nodes",
     "node_scale": "node_scale",

@@ -27,6 +27,14 @@ class Flattening(enum.StrEnum):
     ARAP = "arap"  # as-rigid-as-possible, started from LSCM
 
 
+class Mesher(enum.StrEnum):
+    """How partitions are filled with elements."""
+
+    AUTO = "auto"  # both below, keeping the better mesh (default)
+    GRID = "grid"  # grid squares clipped to the partition, band triangles to its boundary
+    PATCHES = "patches"  # four-sided partitions as structured patches on one interval assignment
+
+
 class BoundaryMatching(enum.StrEnum):
     """How partitions' meshes are joined (thesis §3.5-3.6 or shared boundary nodes)."""
 
@@ -117,6 +125,7 @@ class Config:
     flattening: Flattening = Flattening.LSCM
     snap_to_samples: bool = False
     boundary_matching: BoundaryMatching = BoundaryMatching.SHARED
+    mesher: Mesher = Mesher.AUTO
     weld_tolerance: float = 1e-7
     nodes: NodeMode = NodeMode.SPHERE
     node_scale: float = 1.0
@@ -189,6 +198,7 @@ _ENUM_FIELDS: dict[str, type[enum.Enum]] = {
     "offset_method": OffsetMethod,
     "flattening": Flattening,
     "boundary_matching": BoundaryMatching,
+    "mesher": Mesher,
     "nodes": NodeMode,
     "fem_support": FemSupport,
     "units": Units,

@@ -186,6 +186,7 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
             cfg.flattening,
             cfg.snap_to_samples,
             boundary_matching=cfg.boundary_matching,
+            mesher=cfg.mesher,
         )
     with _timed(report, "offset"):
         offsets = offset_layers(

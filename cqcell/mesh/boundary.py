@@ -17,7 +17,7 @@ a boundary line turns by more than ``corner_angle``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,6 +47,10 @@ class BoundaryNodes:
         Surface vertex -> node.
     edge_nodes : dict
         Surface edge -> list of (t, node), sorted by t.
+    chain_lengths : (c,) float
+        Length of each boundary line along the surface.
+    fewest_pieces : (c,) int
+        Fewest segments each line takes: 3 on a closed loop, 2 on lines that share both ends.
     """
 
     points: np.ndarray
@@ -58,6 +62,8 @@ class BoundaryNodes:
     on_surface_edge: np.ndarray
     vertex_node: dict[int, int]
     edge_nodes: dict[int, list[tuple[float, int]]]
+    chain_lengths: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fewest_pieces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def on_surface_edge(surface: Surface, kind: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -199,7 +205,13 @@ def _walk_chains(surface: Surface, on_pb: np.ndarray, corner: np.ndarray) -> lis
     return chains
 
 
-def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corner_angle: float = np.radians(35.0)) -> BoundaryNodes:
+def boundary_nodes(
+    surface: Surface,
+    labels: np.ndarray,
+    cell_size: float,
+    corner_angle: float = np.radians(35.0),
+    pieces: np.ndarray | None = None,
+) -> BoundaryNodes:
     """Place the shared mesh nodes on every partition boundary line.
 
     Parameters
@@ -211,6 +223,9 @@ def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corne
         Target element side L.
     corner_angle : float
         A boundary line turning by more than this (radians) at a vertex ends there.
+    pieces : (c,) int or None
+        Segments per boundary line, in the order of ``BoundaryNodes.chains``
+        (an interval assignment); None divides each line into pieces about L long.
 
     Returns
     -------
@@ -243,14 +258,11 @@ def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corne
     # Pieces per chain; chains that share both ends get at least two so no 2-gon appears.
     ends = [tuple(sorted((cv[0], cv[-1]))) for cv, _ in chains_v]
     lengths = [float(np.sum(np.linalg.norm(v[cv[1:]] - v[cv[:-1]], axis=1))) for cv, _ in chains_v]
-    pieces = []
-    for k, (cv, _) in enumerate(chains_v):
-        n = max(1, int(round(lengths[k] / cell_size)))
-        if cv[0] == cv[-1]:
-            n = max(n, 3)
-        elif ends.count(ends[k]) > 1:
-            n = max(n, 2)
-        pieces.append(n)
+    fewest = [3 if cv[0] == cv[-1] else 2 if ends.count(ends[k]) > 1 else 1 for k, (cv, _) in enumerate(chains_v)]
+    if pieces is None:
+        pieces = [max(f, int(round(length / cell_size))) for f, length in zip(fewest, lengths)]
+    elif len(pieces) != len(chains_v) or any(int(n) < f for n, f in zip(pieces, fewest)):
+        raise ValueError("pieces must give every boundary line at least as many segments as it needs")
 
     chains: list[np.ndarray] = []
     for (cv, ce), length, n in zip(chains_v, lengths, pieces):
@@ -277,6 +289,7 @@ def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corne
             tpar.append(t)
             is_corner.append(False)
             edge_nodes.setdefault(ei, []).append((t, node))
+            ids.append(node)
         ids.append(vertex_id(cv[-1], True))
         chains.append(np.array(ids, dtype=np.int64))
     for lst in edge_nodes.values():
@@ -293,6 +306,8 @@ def boundary_nodes(surface: Surface, labels: np.ndarray, cell_size: float, corne
         is_corner=np.array(is_corner, dtype=bool),
         chains=chains,
         on_surface_edge=on_edge,
+        chain_lengths=np.array(lengths),
+        fewest_pieces=np.array(fewest, dtype=np.int64),
         vertex_node=vertex_node,
         edge_nodes=edge_nodes,
     )

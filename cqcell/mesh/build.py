@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..config import BoundaryMatching, Flattening
+from ..config import BoundaryMatching, Flattening, Mesher
 from ..errors import MeshError
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
@@ -18,6 +18,7 @@ from .grid import Patch, mesh_partition
 from .matching import BoundaryLines, match_boundaries, zip_cracks
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
+from .patches import coons_partition, find_patches, interval_counts
 from .quality import conformity, newell_normals, quad_skew_aspect, side_lengths
 from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
 
@@ -77,6 +78,7 @@ def build_surface_mesh(
     snap_to_samples: bool = False,
     merge_pairs: bool = True,
     boundary_matching: BoundaryMatching = BoundaryMatching.SHARED,
+    mesher: Mesher = Mesher.AUTO,
 ) -> SurfaceMesh:
     """Mesh a surface with mostly square quads of side ``cell_size``.
 
@@ -98,6 +100,11 @@ def build_surface_mesh(
         ``shared``: boundary nodes placed once per line and used by both
         partitions. ``thesis``: each partition's own row/column boundary points,
         matched afterwards (§3.5-3.6); needs ``samples``.
+    mesher : Mesher
+        ``grid``: every partition by grid squares and band triangles.
+        ``patches``: four-sided partitions as structured patches on one
+        interval assignment (:mod:`cqcell.mesh.patches`), the others by grid.
+        ``auto``: both, keeping the better mesh (:func:`mesh_score`).
 
     Returns
     -------
@@ -118,13 +125,36 @@ def build_surface_mesh(
             )
         return mesh
     nodes = boundary_nodes(surface, parts.labels, L)
-    # Grid spacing matched to the boundary nodes is exact on developable partitions and can
-    # stretch cells on doubly curved ones: build both and keep the better mesh.
-    matched = _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, True)
-    if all(p.spacing is None or np.all(p.spacing == L) for p in matched.patches):
-        return matched  # no boundary changed the spacing: the square grid is the same mesh
-    square = _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, False)
-    return min((matched, square), key=lambda mesh: mesh_score(mesh, L))
+    mesher = Mesher(mesher)
+    candidates = []
+    if mesher is not Mesher.GRID:
+        patched = _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs)
+        if patched is not None:
+            candidates.append(patched)
+    if mesher is not Mesher.PATCHES or not candidates:
+        # Grid spacing matched to the boundary nodes is exact on developable partitions and can
+        # stretch cells on doubly curved ones: build both and keep the better mesh.
+        matched = _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, True)
+        candidates.append(matched)
+        if any(p.spacing is not None and np.any(p.spacing != L) for p in matched.patches):
+            candidates.append(_shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, False))
+    return min(candidates, key=lambda mesh: mesh_score(mesh, L))
+
+
+def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs) -> SurfaceMesh | None:
+    """Four-sided partitions as structured patches on one interval assignment; None when there are none."""
+    flat: dict = {}
+    found = find_patches(surface, parts, nodes, flattening, flat)
+    if not found:
+        return None
+    try:
+        counts = interval_counts(nodes, found, L)
+    except MeshError:
+        return None
+    patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
+    return _shared_mesh(
+        surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, {ps.partition: ps for ps in found}, flat
+    )
 
 
 def without_elements(mesh: SurfaceMesh, drop: np.ndarray) -> SurfaceMesh:
@@ -156,16 +186,28 @@ def mesh_score(mesh: SurfaceMesh, L: float) -> float:
     return pct / 2 + float(skew.mean()) + 20.0 * (float(ar.mean()) - 1.0) + 200.0 * max(0.0, abs(side - 1.0) - 0.025)
 
 
-def _shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, match_spacing) -> SurfaceMesh:
-    """The mesh on shared boundary nodes, with or without grid spacing matched to them."""
+def _shared_mesh(
+    surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, match_spacing, structured=None, flat=None
+) -> SurfaceMesh:
+    """The mesh on shared boundary nodes, with or without grid spacing matched to them.
+
+    ``structured`` maps partitions to their :class:`PatchSides`: those are
+    filled as structured patches where that does not fold (the rest by grid),
+    from the flattened partitions in ``flat``.
+    """
     pts = [nodes.points]
     kind = [nodes.kind]
     ref = [nodes.ref]
     quads, tris, qpart, tpart, patches = [], [], [], [], []
     n_total = len(nodes.points)
+    structured = structured or {}
     for p in range(parts.count):
         fids = parts.faces_of(p)
-        patch = mesh_partition(surface, fids, nodes, L, n_total, flattening, match_spacing=match_spacing)
+        patch = None
+        if p in structured:
+            patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p])
+        if patch is None:
+            patch = mesh_partition(surface, fids, nodes, L, n_total, flattening, match_spacing=match_spacing)
         patches.append(patch)
         pts.append(patch.new_points)
         kind.append(np.full(len(patch.new_points), SampleKind.FACE, dtype=np.int8))

@@ -46,7 +46,7 @@ def quad_constraints(sides: Sequence[Sequence[int]]) -> list[tuple[list[int], li
     return [(list(sides[0]), list(sides[2])), (list(sides[1]), list(sides[3]))]
 
 
-def assign_intervals(layout: Layout, cell_size: float, minimum: int = 1) -> np.ndarray:
+def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray = 1) -> np.ndarray:
     """Segment counts per curve, closest to ``length / cell_size``, that every patch accepts.
 
     Parameters
@@ -54,8 +54,8 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int = 1) -> np.n
     layout : Layout
     cell_size : float
         Target segment length L.
-    minimum : int
-        Fewest segments on a curve.
+    minimum : int or (c,) int
+        Fewest segments on each curve.
 
     Returns
     -------
@@ -95,7 +95,7 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int = 1) -> np.n
         a[2 * c + j] = -2.0
         rows.append(a), lo.append(0.0), hi.append(0.0)
     integrality = np.r_[np.ones(c), np.zeros(c), np.ones(n_even)]
-    bounds = Bounds(np.r_[np.full(c, float(minimum)), np.zeros(c), np.zeros(n_even)], np.full(nv, np.inf))
+    bounds = Bounds(np.r_[np.broadcast_to(np.asarray(minimum, float), (c,)), np.zeros(c), np.zeros(n_even)], np.full(nv, np.inf))
     res = milp(cost, constraints=LinearConstraint(np.array(rows), lo, hi), integrality=integrality, bounds=bounds)
     if res.status != 0 or res.x is None:
         raise MeshError(f"no segment counts satisfy the patch layout ({res.message})")

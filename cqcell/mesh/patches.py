@@ -1,0 +1,191 @@
+"""Four-sided partitions as structured Coons patches, on one interval assignment for the whole surface.
+
+A partition whose boundary turns by about a right angle at exactly four of
+its boundary-line corners, and nowhere else by much, is a patch: its four
+sides are runs of boundary lines. A structured grid fills it without a
+triangle when opposite sides have as many segments, so the segment count of
+every boundary line is chosen once, for all partitions together, by
+:func:`~cqcell.mesh.intervals.assign_intervals`. The other partitions keep
+the grid mesher and take whatever counts their lines get.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Flattening
+from ..surface.topology import Surface
+from .boundary import BoundaryNodes, loop_nodes
+from .coons import coons_grid, grid_quads
+from .grid import Patch, flat_partition, locate
+from .intervals import Layout, assign_intervals, quad_constraints
+from .partition import Partitions
+
+PATCH_CORNER = np.radians(50.0)
+"""A boundary node turning by more than this (in the flattened partition) is a patch corner."""
+STRAIGHT = np.radians(30.0)
+"""Every other boundary node must turn by less, or the partition is no patch."""
+TAPER = 1.2
+"""Longest over shortest of two opposite sides: with equal counts, a patch that tapers more stretches its cells."""
+
+
+@dataclass(frozen=True)
+class PatchSides:
+    """One four-sided partition.
+
+    Attributes
+    ----------
+    partition : int
+    corners : (4,) int
+        Surface vertices at the patch corners, in the partition's winding order.
+    chains : list of 4 lists of int
+        Boundary lines along each side, from corner k to corner k + 1.
+    """
+
+    partition: int
+    corners: tuple[int, int, int, int]
+    chains: list[list[int]]
+
+
+def _node_uv(nodes: BoundaryNodes, surface: Surface, verts: np.ndarray, uv: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """(k, 2) float: flattened position of boundary nodes ``ids`` in one partition."""
+    pos = np.full(len(surface.vertices), -1, dtype=np.int64)
+    pos[verts] = np.arange(len(verts))
+    out = np.empty((len(ids), 2))
+    for i, n in enumerate(ids.tolist()):
+        if nodes.kind[n] == 0:
+            out[i] = uv[pos[nodes.ref[n]]]
+        else:
+            a, b = surface.edges[nodes.ref[n]]
+            t = nodes.t[n]
+            out[i] = (1 - t) * uv[pos[a]] + t * uv[pos[b]]
+    return out
+
+
+def _turns(p: np.ndarray) -> np.ndarray:
+    """(k,) float: signed turn at each vertex of a closed polygon (k, 2), positive to the left."""
+    d1 = p - np.roll(p, 1, axis=0)
+    d2 = np.roll(p, -1, axis=0) - p
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    return np.arctan2(cross, np.einsum("ij,ij->i", d1, d2))
+
+
+def _chain_of_pairs(nodes: BoundaryNodes) -> dict[tuple[int, int], int]:
+    out = {}
+    for c, ids in enumerate(nodes.chains):
+        for a, b in zip(ids[:-1].tolist(), ids[1:].tolist()):
+            out[(min(a, b), max(a, b))] = c
+    return out
+
+
+def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict) -> list[PatchSides]:
+    """The four-sided partitions and the boundary lines along each of their sides.
+
+    Parameters
+    ----------
+    flat : dict
+        Cache of :func:`~cqcell.mesh.grid.flat_partition` per partition, filled here.
+    """
+    pair_chain = _chain_of_pairs(nodes)
+    found = []
+    for p in range(parts.count):
+        fids = parts.faces_of(p)
+        if p not in flat:
+            flat[p] = flat_partition(surface, fids, method)
+        verts, _, _, uv, loops = flat[p]
+        if len(loops) != 1:
+            continue
+        ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
+        if len(ring) < 4:
+            continue
+        puv = _node_uv(nodes, surface, verts, uv, ring)
+        area = 0.5 * np.sum(puv[:, 0] * np.roll(puv[:, 1], -1) - np.roll(puv[:, 0], -1) * puv[:, 1])
+        turn = _turns(puv) * np.sign(area)
+        corner = (turn > PATCH_CORNER) & nodes.is_corner[ring]
+        bent = (np.abs(turn) > STRAIGHT) & ~corner
+        if np.count_nonzero(corner) != 4 or bent.any():
+            continue
+        at = np.flatnonzero(corner)
+        sides = []
+        for k in range(4):
+            a, b = at[k], at[(k + 1) % 4]
+            idx = np.arange(a, b + 1) if b > a else np.r_[np.arange(a, len(ring)), np.arange(0, b + 1)]
+            side = []
+            for x, y in zip(ring[idx[:-1]].tolist(), ring[idx[1:]].tolist()):
+                c = pair_chain.get((min(x, y), max(x, y)))
+                if c is None:
+                    side = None
+                    break
+                if not side or side[-1] != c:
+                    side.append(c)
+            if side is None:
+                break
+            sides.append(side)
+        if len(sides) != 4 or len({c for s in sides for c in s}) != sum(len(s) for s in sides):
+            continue  # a line on two sides of one patch (a slit) cannot be structured
+        length = [float(nodes.chain_lengths[s].sum()) for s in sides]
+        if max(length[0], length[2]) > TAPER * min(length[0], length[2]) or max(length[1], length[3]) > TAPER * min(length[1], length[3]):
+            continue
+        found.append(PatchSides(p, tuple(int(nodes.ref[ring[i]]) for i in at), sides))
+    return found
+
+
+def interval_counts(nodes: BoundaryNodes, patches: list[PatchSides], cell_size: float) -> np.ndarray:
+    """(c,) int: segments per boundary line that make every patch's opposite sides agree."""
+    equal = [pair for ps in patches for pair in quad_constraints(ps.chains)]
+    return assign_intervals(Layout(nodes.chain_lengths, equal), cell_size, nodes.fewest_pieces)
+
+
+def coons_partition(
+    surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, sides: PatchSides, first_new_node: int, flat: tuple
+) -> Patch | None:
+    """Fill one four-sided partition with a structured grid, or None where the grid would fold.
+
+    The grid is built in the flattened partition, where the boundary nodes
+    lie on its outline, and its inner nodes are mapped back to the surface
+    through the flattened triangle that holds them.
+    """
+    verts, faces_l, V, uv, loops = flat
+    ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
+    at = [int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in sides.corners]
+    runs = []
+    for k in range(4):
+        a, b = at[k], at[(k + 1) % 4]
+        runs.append(ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]])
+    if len(runs[0]) != len(runs[2]) or len(runs[1]) != len(runs[3]):
+        return None
+    # Corner k at (0,0): side 0 is the bottom, side 1 the right, sides 2 and 3 run backwards as top and left.
+    ids = [runs[0], runs[1], runs[2][::-1], runs[3][::-1]]
+    side_uv = [_node_uv(nodes, surface, verts, uv, r) for r in ids]
+    grid = coons_grid(*side_uv)
+    n, m = grid.shape[0] - 1, grid.shape[1] - 1
+    inner = grid[1:-1, 1:-1].reshape(-1, 2)
+    tri, bary = locate(inner, uv, faces_l)
+    if (tri < 0).any():
+        return None
+    number = np.empty((n + 1, m + 1), dtype=np.int64)
+    number[:, 0], number[-1, :], number[:, -1], number[0, :] = ids[0], ids[1], ids[2], ids[3]
+    number[1:-1, 1:-1] = first_new_node + np.arange(len(inner)).reshape(n - 1, m - 1)
+    local = grid_quads(n, m)
+    flat_pts = grid.reshape(-1, 2)[local]
+    area = 0.5 * np.sum(flat_pts[..., 0] * np.roll(flat_pts[..., 1], -1, 1) - np.roll(flat_pts[..., 0], -1, 1) * flat_pts[..., 1], 1)
+    # The quads follow the loop's winding; the flattening may mirror it, and then every area changes sign.
+    outline = uv[loops[0]]
+    mirrored = np.sum(outline[:, 0] * np.roll(outline[:, 1], -1) - np.roll(outline[:, 0], -1) * outline[:, 1]) < 0
+    if ((-area if mirrored else area) <= 0).any():
+        return None
+    quads = number.reshape(-1)[local]
+    new_points = np.einsum("ij,ijk->ik", bary, V[faces_l[tri]])
+    boundary_uv = np.vstack(side_uv)
+    return Patch(
+        new_points=new_points,
+        new_faces=face_ids[tri],
+        quads=quads,
+        tris=np.zeros((0, 3), dtype=np.int64),
+        uv_vertices=uv,
+        uv_faces=faces_l,
+        grid_uv=inner,
+        node_uv=boundary_uv,
+    )
