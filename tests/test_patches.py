@@ -80,3 +80,64 @@ def test_ngon_split_gives_conforming_counter_clockwise_quads(n):
     assert not any(bad.values()), bad
     # Every side is divided as the other patches of the surface would see it: the sum of its halves.
     assert len(np.unique(quads)) == len(points)
+
+
+def test_optimiser_squares_up_a_distorted_grid_and_keeps_fixed_nodes():
+    from cqcell.mesh.optimise import optimise_quads
+
+    x, y = np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij")
+    uv = np.c_[x.ravel(), y.ravel()]
+    free = np.zeros(16, dtype=bool)
+    free[[5, 6, 9, 10]] = True
+    moved = uv.copy()
+    moved[free] += np.array([[0.3, -0.2], [-0.25, 0.3], [0.2, 0.25], [-0.3, -0.1]])
+    quads = grid_quads(3, 3)
+    out = optimise_quads(moved, quads, free, 1.0)
+    assert np.allclose(out[~free], uv[~free])
+    assert np.allclose(out[free], uv[free], atol=1e-3)  # the square grid is the optimum
+
+
+def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(tmp_path):
+    """The top and bottom of a plate with six holes are one partition each; patches give them rings of quads."""
+    import cadquery as cq
+
+    from cqcell.config import Config, Mesher
+    from cqcell.inputs import prepare
+    from cqcell.mesh.build import build_surface_mesh
+    from cqcell.mesh.partition import is_planar_with_holes, partition
+
+    plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
+    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    step = tmp_path / "plate.step"
+    cq.exporters.export(plate, str(step))
+    cfg = Config(cell_size=5.0, offset=2.5)
+    s = prepare(step, cfg).surface
+    parts = partition(s, cfg.angle_criterion)
+    flat_z = np.abs(s.normals[:, 2]) > 0.999
+    caps = np.unique(parts.labels[flat_z])
+    assert len(caps) == 2 and all(is_planar_with_holes(s, parts.faces_of(p)) for p in caps)
+    grid = build_surface_mesh(s, None, 5.0, cfg.angle_criterion, mesher=Mesher.GRID)
+    m = build_surface_mesh(s, None, 5.0, cfg.angle_criterion, mesher=Mesher.PATCHES)
+    for mesh in (grid, m):
+        assert not any(mesh.conformity().values())
+    on_caps = [np.isin(m.quad_partition, caps).sum(), np.isin(m.tri_partition, caps).sum()]
+    assert on_caps[0] / sum(on_caps) >= 0.9  # the target where L is near the hole diameter
+    assert len(m.quads) / m.n_elements >= 0.9
+
+
+def test_patch_mesh_conforms_across_every_shared_curve(thesis):
+    """The thesis half cylinder: three four-sided partitions, no triangle, better than the grid mesher."""
+    from cqcell.config import Mesher
+    from cqcell.mesh.build import build_surface_mesh
+    from cqcell.shapes import half_cylinder
+    from cqcell.surface.load import surface_from_triangles
+
+    inp = next(e for e in thesis["examples"] if e["name"] == "half_cylinder")["inputs"]
+    s, _ = surface_from_triangles(half_cylinder())
+    meshes = [build_surface_mesh(s, None, inp["element_side"], inp["angle_criterion_rad"], mesher=k) for k in (Mesher.PATCHES, Mesher.GRID)]
+    m, grid = meshes
+    assert not any(m.conformity().values())
+    assert len(m.tris) == 0 and m.partitions.count == 3
+    skew, ar = quad_skew_aspect(m.points[m.quads])
+    skew_g, ar_g = quad_skew_aspect(grid.points[grid.quads])
+    assert skew.mean() < skew_g.mean() and ar.mean() < ar_g.mean() and ar.mean() < 1.05

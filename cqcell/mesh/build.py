@@ -15,6 +15,7 @@ from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, on_surface_edge, partition_edges
 from .grid import Patch, mesh_partition
+from .holes import HoledPlate, find_holed_plates, hole_counts, holed_plate_partition
 from .matching import BoundaryLines, match_boundaries, zip_cracks
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
@@ -142,19 +143,28 @@ def build_surface_mesh(
 
 
 def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs) -> SurfaceMesh | None:
-    """Four-sided partitions as structured patches on one interval assignment; None when there are none."""
+    """Four-sided partitions and plates with holes as structured patches on one interval assignment.
+
+    None when there are none, or no assignment satisfies them.
+    """
     flat: dict = {}
     found = find_patches(surface, parts, nodes, flattening, flat)
-    if not found:
-        return None
-    try:
-        counts = interval_counts(nodes, found, L)
-    except MeshError:
+    plates = find_holed_plates(surface, parts, nodes, flattening, flat, L)
+    counts = None
+    for with_plates in (plates, []) if plates else ([],):
+        if not found and not with_plates:
+            continue
+        try:
+            counts = interval_counts(nodes, found, L, [pl.chains for pl in with_plates], hole_counts(with_plates))
+        except MeshError:
+            continue
+        plates = with_plates
+        break
+    if counts is None:
         return None
     patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
-    return _shared_mesh(
-        surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, {ps.partition: ps for ps in found}, flat
-    )
+    structured = {ps.partition: ps for ps in found} | {pl.partition: pl for pl in plates}
+    return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
 
 
 def without_elements(mesh: SurfaceMesh, drop: np.ndarray) -> SurfaceMesh:
@@ -204,8 +214,10 @@ def _shared_mesh(
     for p in range(parts.count):
         fids = parts.faces_of(p)
         patch = None
-        if p in structured:
-            patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p])
+        if isinstance(structured.get(p), HoledPlate):
+            patch = holed_plate_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
+        elif p in structured:
+            patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         if patch is None:
             patch = mesh_partition(surface, fids, nodes, L, n_total, flattening, match_spacing=match_spacing)
         patches.append(patch)

@@ -180,14 +180,29 @@ def _grid_offset(node_uv: np.ndarray, segs: np.ndarray, h: np.ndarray) -> np.nda
     return out
 
 
-def _polygon(points: np.ndarray, loops: list[np.ndarray]) -> MplPath:
-    """A compound path of closed loops; holes run clockwise, so non-zero winding excludes them."""
-    verts, codes = [], []
-    for seg in loops:
-        ring = points[seg[:, 0]]
-        verts.append(np.vstack([ring, ring[:1]]))
-        codes.append(np.r_[MplPath.MOVETO, np.full(len(ring) - 1, MplPath.LINETO), MplPath.CLOSEPOLY])
-    return MplPath(np.vstack(verts), np.concatenate(codes).astype(np.uint8))
+class _Region:
+    """Closed loops as one region under the even-odd rule: inside an odd number of them (holes excluded).
+
+    A matplotlib compound path tests its loops together and so fills holes;
+    each loop is tested on its own here.
+    """
+
+    def __init__(self, loops: list[MplPath]) -> None:
+        self.loops = loops
+
+    def contains_point(self, pt: np.ndarray) -> bool:
+        return bool(self.contains_points(np.reshape(pt, (1, 2)))[0])
+
+    def contains_points(self, pts: np.ndarray) -> np.ndarray:
+        count = np.zeros(len(pts), dtype=np.int64)
+        for loop in self.loops:
+            count += loop.contains_points(pts)
+        return count % 2 == 1
+
+
+def _polygon(points: np.ndarray, loops: list[np.ndarray]) -> _Region:
+    """The region bounded by closed loops of ``points``, each given as its segments (k, 2) int."""
+    return _Region([MplPath(points[seg[:, 0]]) for seg in loops])
 
 
 def _remove_pinches(cells: set[tuple[int, int]]) -> set[tuple[int, int]]:

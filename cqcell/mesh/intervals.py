@@ -32,11 +32,14 @@ class Layout:
         of a four-sided patch (a side may be several curves).
     even : list of list of int
         Curve lists whose counts must sum to an even number.
+    fixed : list of (list of int, int)
+        Curve lists and the count their sum must have.
     """
 
     lengths: np.ndarray
     equal: list[tuple[list[int], list[int]]] = field(default_factory=list)
     even: list[list[int]] = field(default_factory=list)
+    fixed: list[tuple[list[int], int]] = field(default_factory=list)
 
 
 def quad_constraints(sides: Sequence[Sequence[int]]) -> list[tuple[list[int], list[int]]]:
@@ -89,6 +92,10 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
         np.add.at(a, np.asarray(left, int), 1.0)
         np.add.at(a, np.asarray(right, int), -1.0)
         rows.append(a), lo.append(0.0), hi.append(0.0)
+    for curves, value in layout.fixed:
+        a = row()
+        np.add.at(a, np.asarray(curves, int), 1.0)
+        rows.append(a), lo.append(float(value)), hi.append(float(value))
     for j, curves in enumerate(layout.even):
         a = row()
         np.add.at(a, np.asarray(curves, int), 1.0)

@@ -129,8 +129,26 @@ def is_disk(faces: np.ndarray) -> bool:
     return len(boundary_loops(faces, face_edges, counts == 1)) == 1
 
 
+PLANAR = np.radians(0.5)
+"""A region whose face normals all lie this close to their mean is a plane: it flattens exactly, holes and all."""
+
+
+def is_planar_with_holes(surface: Surface, members: np.ndarray) -> bool:
+    """True when the faces ``members`` (k,) int form a plane with holes: one outer loop, genus 0."""
+    n = surface.normals[members]
+    mean = (n * surface.areas[members, None]).sum(axis=0)
+    mean /= np.linalg.norm(mean) or 1.0
+    if np.min(n @ mean) < np.cos(PLANAR):
+        return False
+    faces = surface.faces[members]
+    edges, face_edges, counts = edge_table(faces)
+    loops = len(boundary_loops(faces, face_edges, counts == 1))
+    chi = len(np.unique(faces)) - len(edges) + len(faces)
+    return loops >= 2 and chi == 2 - loops
+
+
 def _split_until_disks(surface: Surface, labels: np.ndarray) -> np.ndarray:
-    """Cut every non-disk region in two along its principal axis until all are disks."""
+    """Cut every non-disk region in two along its principal axis until all are disks or planes with holes."""
     centroids = surface.vertices[surface.faces].mean(axis=1)
     labels = labels.copy()
     todo = list(range(labels.max() + 1))
@@ -138,7 +156,7 @@ def _split_until_disks(surface: Surface, labels: np.ndarray) -> np.ndarray:
     while todo:
         r = todo.pop()
         members = np.flatnonzero(labels == r)
-        if members.size <= 1 or is_disk(surface.faces[members]):
+        if members.size <= 1 or is_disk(surface.faces[members]) or is_planar_with_holes(surface, members):
             continue
         pts = centroids[members]
         centred = pts - pts.mean(axis=0)

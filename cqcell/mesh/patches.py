@@ -21,6 +21,7 @@ from .boundary import BoundaryNodes, loop_nodes
 from .coons import coons_grid, grid_quads
 from .grid import Patch, flat_partition, locate
 from .intervals import Layout, assign_intervals, quad_constraints
+from .optimise import optimise_quads
 from .partition import Partitions
 
 PATCH_CORNER = np.radians(50.0)
@@ -49,7 +50,7 @@ class PatchSides:
     chains: list[list[int]]
 
 
-def _node_uv(nodes: BoundaryNodes, surface: Surface, verts: np.ndarray, uv: np.ndarray, ids: np.ndarray) -> np.ndarray:
+def node_uv(nodes: BoundaryNodes, surface: Surface, verts: np.ndarray, uv: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """(k, 2) float: flattened position of boundary nodes ``ids`` in one partition."""
     pos = np.full(len(surface.vertices), -1, dtype=np.int64)
     pos[verts] = np.arange(len(verts))
@@ -72,12 +73,66 @@ def _turns(p: np.ndarray) -> np.ndarray:
     return np.arctan2(cross, np.einsum("ij,ij->i", d1, d2))
 
 
-def _chain_of_pairs(nodes: BoundaryNodes) -> dict[tuple[int, int], int]:
+def chain_of_pairs(nodes: BoundaryNodes) -> dict[tuple[int, int], int]:
+    """(node, node) -> the boundary line that joins them, for every pair of consecutive nodes on a line."""
     out = {}
     for c, ids in enumerate(nodes.chains):
         for a, b in zip(ids[:-1].tolist(), ids[1:].tolist()):
             out[(min(a, b), max(a, b))] = c
     return out
+
+
+def four_sides(
+    ring: np.ndarray, puv: np.ndarray, nodes: BoundaryNodes, pair_chain: dict, orientation: float = 0.0
+) -> tuple[np.ndarray, list[list[int]]] | None:
+    """The four corners and sides of a boundary loop, or None when it is not four-sided.
+
+    Parameters
+    ----------
+    ring : (k,) int
+        Boundary nodes of the loop, in walking order.
+    puv : (k, 2) float
+        Their flattened positions.
+    pair_chain : dict
+        (node, node) -> boundary line, from :func:`chain_of_pairs`.
+    orientation : float
+        Sign of the loop's winding in the flat frame; 0 takes it from the loop's own area.
+
+    Returns
+    -------
+    corners : (4,) int
+        Positions in ``ring``.
+    sides : list of 4 lists of int
+        Boundary lines from corner k to corner k + 1.
+    """
+    if len(ring) < 4:
+        return None
+    if orientation == 0.0:
+        orientation = np.sign(0.5 * np.sum(puv[:, 0] * np.roll(puv[:, 1], -1) - np.roll(puv[:, 0], -1) * puv[:, 1]))
+    turn = _turns(puv) * orientation
+    corner = (turn > PATCH_CORNER) & nodes.is_corner[ring]
+    bent = (np.abs(turn) > STRAIGHT) & ~corner
+    if np.count_nonzero(corner) != 4 or bent.any():
+        return None
+    at = np.flatnonzero(corner)
+    sides = []
+    for k in range(4):
+        a, b = at[k], at[(k + 1) % 4]
+        idx = np.arange(a, b + 1) if b > a else np.r_[np.arange(a, len(ring)), np.arange(0, b + 1)]
+        side: list[int] = []
+        for x, y in zip(ring[idx[:-1]].tolist(), ring[idx[1:]].tolist()):
+            c = pair_chain.get((min(x, y), max(x, y)))
+            if c is None:
+                return None
+            if not side or side[-1] != c:
+                side.append(c)
+        sides.append(side)
+    if len({c for s in sides for c in s}) != sum(len(s) for s in sides):
+        return None  # a line on two sides of one patch (a slit) cannot be structured
+    length = [float(nodes.chain_lengths[s].sum()) for s in sides]
+    if max(length[0], length[2]) > TAPER * min(length[0], length[2]) or max(length[1], length[3]) > TAPER * min(length[1], length[3]):
+        return None
+    return at, sides
 
 
 def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict) -> list[PatchSides]:
@@ -88,64 +143,53 @@ def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, meth
     flat : dict
         Cache of :func:`~cqcell.mesh.grid.flat_partition` per partition, filled here.
     """
-    pair_chain = _chain_of_pairs(nodes)
+    pair_chain = chain_of_pairs(nodes)
     found = []
     for p in range(parts.count):
-        fids = parts.faces_of(p)
         if p not in flat:
-            flat[p] = flat_partition(surface, fids, method)
+            flat[p] = flat_partition(surface, parts.faces_of(p), method)
         verts, _, _, uv, loops = flat[p]
         if len(loops) != 1:
             continue
         ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
         if len(ring) < 4:
             continue
-        puv = _node_uv(nodes, surface, verts, uv, ring)
-        area = 0.5 * np.sum(puv[:, 0] * np.roll(puv[:, 1], -1) - np.roll(puv[:, 0], -1) * puv[:, 1])
-        turn = _turns(puv) * np.sign(area)
-        corner = (turn > PATCH_CORNER) & nodes.is_corner[ring]
-        bent = (np.abs(turn) > STRAIGHT) & ~corner
-        if np.count_nonzero(corner) != 4 or bent.any():
-            continue
-        at = np.flatnonzero(corner)
-        sides = []
-        for k in range(4):
-            a, b = at[k], at[(k + 1) % 4]
-            idx = np.arange(a, b + 1) if b > a else np.r_[np.arange(a, len(ring)), np.arange(0, b + 1)]
-            side = []
-            for x, y in zip(ring[idx[:-1]].tolist(), ring[idx[1:]].tolist()):
-                c = pair_chain.get((min(x, y), max(x, y)))
-                if c is None:
-                    side = None
-                    break
-                if not side or side[-1] != c:
-                    side.append(c)
-            if side is None:
-                break
-            sides.append(side)
-        if len(sides) != 4 or len({c for s in sides for c in s}) != sum(len(s) for s in sides):
-            continue  # a line on two sides of one patch (a slit) cannot be structured
-        length = [float(nodes.chain_lengths[s].sum()) for s in sides]
-        if max(length[0], length[2]) > TAPER * min(length[0], length[2]) or max(length[1], length[3]) > TAPER * min(length[1], length[3]):
-            continue
-        found.append(PatchSides(p, tuple(int(nodes.ref[ring[i]]) for i in at), sides))
+        got = four_sides(ring, node_uv(nodes, surface, verts, uv, ring), nodes, pair_chain)
+        if got is not None:
+            at, sides = got
+            found.append(PatchSides(p, tuple(int(nodes.ref[ring[i]]) for i in at), sides))
     return found
 
 
-def interval_counts(nodes: BoundaryNodes, patches: list[PatchSides], cell_size: float) -> np.ndarray:
-    """(c,) int: segments per boundary line that make every patch's opposite sides agree."""
-    equal = [pair for ps in patches for pair in quad_constraints(ps.chains)]
-    return assign_intervals(Layout(nodes.chain_lengths, equal), cell_size, nodes.fewest_pieces)
+def interval_counts(
+    nodes: BoundaryNodes,
+    patches: list[PatchSides],
+    cell_size: float,
+    sides: list[list[list[int]]] = (),
+    fixed: list[tuple[list[int], int]] = (),
+) -> np.ndarray:
+    """(c,) int: segments per boundary line that make every patch's opposite sides agree.
+
+    Parameters
+    ----------
+    sides : list of 4 lists of int
+        Further four-sided outlines (as :attr:`PatchSides.chains`) whose opposite sides must agree.
+    fixed : list of (list of int, int)
+        Boundary lines and the count their sum must have.
+    """
+    equal = [pair for ps in [p.chains for p in patches] + list(sides) for pair in quad_constraints(ps)]
+    return assign_intervals(Layout(nodes.chain_lengths, equal, fixed=list(fixed)), cell_size, nodes.fewest_pieces)
 
 
 def coons_partition(
-    surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, sides: PatchSides, first_new_node: int, flat: tuple
+    surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, sides: PatchSides, first_new_node: int, flat: tuple, cell_size: float
 ) -> Patch | None:
     """Fill one four-sided partition with a structured grid, or None where the grid would fold.
 
     The grid is built in the flattened partition, where the boundary nodes
-    lie on its outline, and its inner nodes are mapped back to the surface
-    through the flattened triangle that holds them.
+    lie on its outline; its inner nodes are moved to square the quads up
+    (:func:`~cqcell.mesh.optimise.optimise_quads`) and mapped back to the
+    surface through the flattened triangle that holds them.
     """
     verts, faces_l, V, uv, loops = flat
     ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
@@ -158,9 +202,12 @@ def coons_partition(
         return None
     # Corner k at (0,0): side 0 is the bottom, side 1 the right, sides 2 and 3 run backwards as top and left.
     ids = [runs[0], runs[1], runs[2][::-1], runs[3][::-1]]
-    side_uv = [_node_uv(nodes, surface, verts, uv, r) for r in ids]
+    side_uv = [node_uv(nodes, surface, verts, uv, r) for r in ids]
     grid = coons_grid(*side_uv)
     n, m = grid.shape[0] - 1, grid.shape[1] - 1
+    free = np.zeros((n + 1, m + 1), dtype=bool)
+    free[1:-1, 1:-1] = True
+    grid = optimise_quads(grid.reshape(-1, 2), grid_quads(n, m), free.ravel(), cell_size).reshape(grid.shape)
     inner = grid[1:-1, 1:-1].reshape(-1, 2)
     tri, bary = locate(inner, uv, faces_l)
     if (tri < 0).any():
