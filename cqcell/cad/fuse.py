@@ -24,12 +24,15 @@ directly built part does not fuse, every node is built as a hub instead.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import pickle
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 
@@ -337,6 +340,19 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t
     return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames))
 
 
+@contextlib.contextmanager
+def _no_interrupt():
+    """SIGINT held back in the main thread while the block runs; a Ctrl-C meanwhile is delivered after it."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 class _HubPool:
     """Hubs built by boolean, here for small jobs, else in clean worker subprocesses started at once.
 
@@ -360,15 +376,22 @@ class _HubPool:
         n_chunks = min(len(jobs), workers)
         self.chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
         self.tmp = tempfile.TemporaryDirectory(prefix="cqcell-hubs-")
-        for i, chunk in enumerate(self.chunks):
-            job = self._path(f"job{i}.pkl")
-            with open(job, "wb") as fh:
-                pickle.dump((chunk, fuzzy), fh, protocol=pickle.HIGHEST_PROTOCOL)
-            self.running[i] = subprocess.Popen(
-                [sys.executable, "-m", "cqcell.cad.hubworker", job, self._path(f"hubs{i}.bin"), self._path(f"ticks{i}")],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE,
-            )
+        try:
+            for i, chunk in enumerate(self.chunks):
+                job = self._path(f"job{i}.pkl")
+                with open(job, "wb") as fh:
+                    pickle.dump((chunk, fuzzy), fh, protocol=pickle.HIGHEST_PROTOCOL)
+                with _no_interrupt():
+                    # A Ctrl-C between the worker's start and its registration would leave it running.
+                    self.running[i] = subprocess.Popen(
+                        [sys.executable, "-m", "cqcell.cad.hubworker", job, self._path(f"hubs{i}.bin"), self._path(f"ticks{i}")],
+                        stdout=subprocess.DEVNULL,
+                        stderr=subprocess.PIPE,
+                    )
+        except BaseException:
+            # Ctrl-C while the workers start: the caller never gets the pool, so stop the ones already running here.
+            self.stop()
+            raise
 
     def _path(self, name: str) -> str:
         return os.path.join(self.tmp.name, name)

@@ -6,6 +6,7 @@ One byte is appended to TICKS per finished hub, for the caller's progress bar.
 from __future__ import annotations
 
 import pickle
+import signal
 import sys
 
 from ..errors import CqcellError
@@ -14,6 +15,8 @@ from .fuse import build_hubs_to_file
 
 def main(argv: list[str]) -> int:
     job, out, ticks = argv
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # the parent held it back while starting us
     with open(job, "rb") as fh:
         jobs, fuzzy = pickle.load(fh)
     with open(ticks, "ab", buffering=0) as tick_file:
