@@ -28,6 +28,8 @@ log = logging.getLogger(__name__)
 
 CLEARANCE = 0.15
 """Least gap between a hole and its box, in cell sides."""
+BOX_MARGIN = 0.5
+"""A hole's box spans its extent plus this, in cell sides, rounded up to whole cells."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,13 @@ class HoledPlate:
 
 def _signed_area(p: np.ndarray) -> float:
     return 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+
+
+def _centroid(p: np.ndarray) -> np.ndarray:
+    """(2,) float: area centroid of a polygon (k, 2); its nodes' mean leans towards where they are dense."""
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    return ((p + q) * cross[:, None]).sum(axis=0) / (3.0 * cross.sum())
 
 
 def find_holed_plates(
@@ -101,7 +110,7 @@ def find_holed_plates(
             if None in lines:
                 break
             extent = [float(np.ptp(puv @ e)) for e in (e0, e1)]
-            holes.append(Hole(tuple(sorted(lines)), tuple(int(np.ceil(x / L + 2 * CLEARANCE)) for x in extent)))
+            holes.append(Hole(tuple(sorted(lines)), tuple(int(np.ceil(x / L + BOX_MARGIN)) for x in extent)))
         else:
             found.append(HoledPlate(p, tuple(int(nodes.ref[rings[outer][i]]) for i in at), sides, holes))
     return found
@@ -168,7 +177,7 @@ def holed_plate_partition(
         if np.sign(_signed_area(huv)) != np.sign(areas[outer]):
             hring, huv = hring[::-1], huv[::-1]  # the same way round as the box
         holes_in.append((hring, huv, (i0, j0, nu, nv)))
-    _centre_boxes(grid, [b for _, _, b in holes_in], [h.mean(axis=0) for _, h, _ in holes_in])
+    _centre_boxes(grid, [b for _, _, b in holes_in], [_centroid(h) for _, h, _ in holes_in])
     rings_out: list[tuple[list[tuple[int, int]], np.ndarray, np.ndarray]] = []
     for hring, huv, (i0, j0, nu, nv) in holes_in:
         per = _box_perimeter(i0, j0, nu, nv)
@@ -176,7 +185,7 @@ def holed_plate_partition(
         if _gap(per_uv, huv) < CLEARANCE * L:
             return _no(plate, "a hole comes too near its box")
         # Start the hole at the node that best faces the box's first corner.
-        centre = huv.mean(axis=0)
+        centre = _centroid(huv)
         ang_p = np.arctan2(*(per_uv - centre).T[::-1])
         ang_h = np.arctan2(*(huv - centre).T[::-1])
         cost = [np.sum(1 - np.cos(ang_p - np.roll(ang_h, -s))) for s in range(len(per))]
@@ -246,7 +255,7 @@ def _no(plate: HoledPlate, why: str) -> None:
 def _place_box(grid: np.ndarray, free: np.ndarray, huv: np.ndarray, nu: int, nv: int) -> tuple[int, int] | None:
     """The box of nu x nv free cells, a cell from the outline and from other boxes, centred nearest the hole."""
     n, m = free.shape
-    centre = huv.mean(axis=0)
+    centre = _centroid(huv)
     best, best_d = None, np.inf
     for i0 in range(1, n - nu):
         for j0 in range(1, m - nv):
