@@ -150,20 +150,21 @@ def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, 
     flat: dict = {}
     found = find_patches(surface, parts, nodes, flattening, flat)
     plates = find_holed_plates(surface, parts, nodes, flattening, flat, L)
-    counts = None
-    for with_plates in (plates, []) if plates else ([],):
-        if not found and not with_plates:
-            continue
+
+    def counts_for(plates):
         try:
-            counts = interval_counts(nodes, found, L, [pl.chains for pl in with_plates], hole_counts(with_plates))
+            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates))
         except MeshError:
-            continue
-        plates = with_plates
-        break
+            return None
+
+    counts = counts_for(plates) if plates else None
+    if counts is None:
+        plates = []  # holes whose counts no assignment meets are left to the grid mesher
+        counts = counts_for([]) if found else None
     if counts is None:
         return None
     patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
-    structured = {ps.partition: ps for ps in found} | {pl.partition: pl for pl in plates}
+    structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates}
     return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
 
 

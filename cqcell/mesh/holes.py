@@ -18,11 +18,12 @@ from matplotlib.path import Path as MplPath
 from ..config import Flattening
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, loop_nodes
-from .coons import coons_grid, grid_quads
+from .coons import grid_quads
 from .grid import Patch, flat_partition, locate
-from .optimise import optimise_quads, signed_quad_areas
+from .optimise import optimise_quads
 from .partition import Partitions, is_planar_with_holes
-from .patches import chain_of_pairs, four_sides, node_uv
+from .patches import PatchSides, chain_of_pairs, four_sides, node_uv, outline_grid
+from .quality import loop_area, polygon_areas
 
 log = logging.getLogger(__name__)
 
@@ -42,26 +43,10 @@ class Hole:
 
 @dataclass(frozen=True)
 class HoledPlate:
-    """A four-sided plane with holes.
+    """A four-sided plane with holes: its outline, a patch like any other, and its holes."""
 
-    Attributes
-    ----------
-    partition : int
-    corners : (4,) int
-        Surface vertices at the outline's corners, in the partition's winding order.
-    chains : list of 4 lists of int
-        Boundary lines along each side of the outline.
-    holes : list of Hole
-    """
-
-    partition: int
-    corners: tuple[int, int, int, int]
-    chains: list[list[int]]
+    outline: PatchSides
     holes: list[Hole]
-
-
-def _signed_area(p: np.ndarray) -> float:
-    return 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
 
 
 def _centroid(p: np.ndarray) -> np.ndarray:
@@ -93,7 +78,7 @@ def find_holed_plates(
             continue
         rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
         puvs = [node_uv(nodes, surface, verts, uv, r) for r in rings]
-        areas = [_signed_area(x) for x in puvs]
+        areas = [loop_area(x) for x in puvs]
         outer = int(np.argmax(np.abs(areas)))
         got = four_sides(rings[outer], puvs[outer], nodes, pair_chain, float(np.sign(areas[outer])))
         if got is None:
@@ -112,7 +97,7 @@ def find_holed_plates(
             extent = [float(np.ptp(puv @ e)) for e in (e0, e1)]
             holes.append(Hole(tuple(sorted(lines)), tuple(int(np.ceil(x / L + BOX_MARGIN)) for x in extent)))
         else:
-            found.append(HoledPlate(p, tuple(int(nodes.ref[rings[outer][i]]) for i in at), sides, holes))
+            found.append(HoledPlate(PatchSides(p, tuple(int(nodes.ref[rings[outer][i]]) for i in at), sides), holes))
     return found
 
 
@@ -138,26 +123,16 @@ def holed_plate_partition(
     verts, faces_l, V, uv, loops = flat
     rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
     puvs = [node_uv(nodes, surface, verts, uv, r) for r in rings]
-    areas = [_signed_area(x) for x in puvs]
+    areas = [loop_area(x) for x in puvs]
     outer = int(np.argmax(np.abs(areas)))
-    ring = rings[outer]
-    at = [int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in plate.corners]
-    runs = []
-    for k in range(4):
-        a, b = at[k], at[(k + 1) % 4]
-        runs.append(ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]])
-    if len(runs[0]) != len(runs[2]) or len(runs[1]) != len(runs[3]):
+    outline = outline_grid(surface, nodes, verts, uv, rings[outer], plate.outline.corners)
+    if outline is None:
         return _no(plate, "opposite sides of the outline differ")
-    ids = [runs[0], runs[1], runs[2][::-1], runs[3][::-1]]
-    side_uv = [node_uv(nodes, surface, verts, uv, r) for r in ids]
-    grid = coons_grid(*side_uv)
+    grid, number = outline.grid, outline.number
     n, m = grid.shape[0] - 1, grid.shape[1] - 1
-    number = np.full((n + 1, m + 1), -1, dtype=np.int64)
-    number[:, 0], number[-1, :], number[:, -1], number[0, :] = ids[0], ids[1], ids[2], ids[3]
     keep_cell = np.ones((n, m), dtype=bool)
     keep_node = np.ones((n + 1, m + 1), dtype=bool)
-    mirrored = areas[outer] < 0
-    sign = -1.0 if mirrored else 1.0
+    sign = -1.0 if outline.mirrored else 1.0
     chain_of = {c: h for h in plate.holes for c in h.chains}
     pair_chain = chain_of_pairs(nodes)
     holes_in: list[tuple[np.ndarray, np.ndarray, tuple[int, int, int, int]]] = []
@@ -174,7 +149,7 @@ def holed_plate_partition(
         i0, j0 = box
         keep_cell[i0 : i0 + nu, j0 : j0 + nv] = False
         keep_node[i0 + 1 : i0 + nu, j0 + 1 : j0 + nv] = False
-        if np.sign(_signed_area(huv)) != np.sign(areas[outer]):
+        if np.sign(loop_area(huv)) != np.sign(areas[outer]):
             hring, huv = hring[::-1], huv[::-1]  # the same way round as the box
         holes_in.append((hring, huv, (i0, j0, nu, nv)))
     _centre_boxes(grid, [b for _, _, b in holes_in], [_centroid(h) for _, h, _ in holes_in])
@@ -229,7 +204,7 @@ def holed_plate_partition(
     node_pos[local.ravel()] = quv.reshape(-1, 2)
     free = ids >= first_new_node
     node_pos = optimise_quads(node_pos, local, free, L)
-    if (sign * signed_quad_areas(node_pos, local) <= 0).any():
+    if (sign * polygon_areas(node_pos, local) <= 0).any():
         return _no(plate, "a quad folds")  # the boxes' shifts fold the grid and squaring it up did not undo that
     new_uv[ids[free] - first_new_node] = node_pos[free]
     tri, bary = locate(new_uv, uv, faces_l)
@@ -248,7 +223,7 @@ def holed_plate_partition(
 
 
 def _no(plate: HoledPlate, why: str) -> None:
-    log.debug("partition %d keeps the grid mesher: %s", plate.partition, why)
+    log.debug("partition %d keeps the grid mesher: %s", plate.outline.partition, why)
     return None
 
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
+from .quality import polygon_areas
+
 SINE_FLOOR = 0.72
 """Corners whose sine falls below this pay the barrier: about 46 to 134 degrees stay free."""
 BARRIER = 50.0
@@ -58,12 +60,6 @@ def _energy(x: np.ndarray, quads: np.ndarray, free: np.ndarray, fixed_uv: np.nda
     return total, grad[free].ravel()
 
 
-def signed_quad_areas(uv: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """(q,) float: shoelace areas of quads (q, 4) over 2-D nodes (n, 2)."""
-    p = uv[quads]
-    return 0.5 * np.sum(p[..., 0] * np.roll(p[..., 1], -1, 1) - np.roll(p[..., 0], -1, 1) * p[..., 1], 1)
-
-
 def optimise_quads(
     uv: np.ndarray, quads: np.ndarray, free: np.ndarray, cell_size: float, weight: float = 0.5, iterations: int = 300
 ) -> np.ndarray:
@@ -89,7 +85,7 @@ def optimise_quads(
     free = np.asarray(free, dtype=bool)
     if not free.any() or len(quads) == 0:
         return uv
-    sign = np.sign(np.sum(signed_quad_areas(uv, quads)))
+    sign = np.sign(np.sum(polygon_areas(uv, quads)))
     res = minimize(
         _energy,
         uv[free].ravel(),
@@ -102,7 +98,7 @@ def optimise_quads(
     out[free] = res.x.reshape(-1, 2)
 
     def folded(x: np.ndarray) -> int:
-        return int(np.count_nonzero(sign * signed_quad_areas(x, quads) <= 0))
+        return int(np.count_nonzero(sign * polygon_areas(x, quads) <= 0))
 
     # A start with folds (shifted grid lines) may keep some; never take a result with more.
     return out if folded(out) <= folded(uv) else uv

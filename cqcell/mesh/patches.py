@@ -23,6 +23,7 @@ from .grid import Patch, flat_partition, locate
 from .intervals import Layout, assign_intervals, quad_constraints
 from .optimise import optimise_quads
 from .partition import Partitions
+from .quality import loop_area, polygon_areas
 
 PATCH_CORNER = np.radians(50.0)
 """A boundary node turning by more than this (in the flattened partition) is a patch corner."""
@@ -108,7 +109,7 @@ def four_sides(
     if len(ring) < 4:
         return None
     if orientation == 0.0:
-        orientation = np.sign(0.5 * np.sum(puv[:, 0] * np.roll(puv[:, 1], -1) - np.roll(puv[:, 0], -1) * puv[:, 1]))
+        orientation = np.sign(loop_area(puv))
     turn = _turns(puv) * orientation
     corner = (turn > PATCH_CORNER) & nodes.is_corner[ring]
     bent = (np.abs(turn) > STRAIGHT) & ~corner
@@ -162,23 +163,69 @@ def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, meth
 
 
 def interval_counts(
-    nodes: BoundaryNodes,
-    patches: list[PatchSides],
-    cell_size: float,
-    sides: list[list[list[int]]] = (),
-    fixed: list[tuple[list[int], int]] = (),
+    nodes: BoundaryNodes, patches: list[PatchSides], cell_size: float, fixed: list[tuple[list[int], int]] = ()
 ) -> np.ndarray:
     """(c,) int: segments per boundary line that make every patch's opposite sides agree.
 
     Parameters
     ----------
-    sides : list of 4 lists of int
-        Further four-sided outlines (as :attr:`PatchSides.chains`) whose opposite sides must agree.
+    patches : list of PatchSides
+        Four-sided partitions and the outlines of plates with holes.
     fixed : list of (list of int, int)
         Boundary lines and the count their sum must have.
     """
-    equal = [pair for ps in [p.chains for p in patches] + list(sides) for pair in quad_constraints(ps)]
+    equal = [pair for ps in patches for pair in quad_constraints(ps.chains)]
     return assign_intervals(Layout(nodes.chain_lengths, equal, fixed=list(fixed)), cell_size, nodes.fewest_pieces)
+
+
+@dataclass(frozen=True)
+class OutlineGrid:
+    """The Coons grid of a four-sided outline, in the flattened partition.
+
+    Attributes
+    ----------
+    grid : (n + 1, m + 1, 2) float
+        Node (i, j) is i steps along side 0 and j along side 3 from corner 0.
+    number : (n + 1, m + 1) int
+        Boundary node of each outline position; -1 inside.
+    side_uv : list of 4 (k, 2) float
+        The sides as bottom, right, top and left.
+    mirrored : bool
+        The flattening mirrors the partition's winding: every quad area changes sign.
+    """
+
+    grid: np.ndarray
+    number: np.ndarray
+    side_uv: list
+    mirrored: bool
+
+
+def outline_grid(
+    surface: Surface, nodes: BoundaryNodes, verts: np.ndarray, uv: np.ndarray, ring: np.ndarray, corners: tuple[int, ...]
+) -> OutlineGrid | None:
+    """The structured grid of a four-sided outline ``ring`` (k,) of boundary nodes; None when opposite sides differ.
+
+    Parameters
+    ----------
+    verts, uv : arrays
+        The flattened partition (:func:`~cqcell.mesh.grid.flat_partition`).
+    corners : (4,) int
+        Surface vertices at the corners, in the ring's order.
+    """
+    at = [int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in corners]
+    runs = []
+    for k in range(4):
+        a, b = at[k], at[(k + 1) % 4]
+        runs.append(ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]])
+    if len(runs[0]) != len(runs[2]) or len(runs[1]) != len(runs[3]):
+        return None
+    # Corner 0 at (0, 0): side 0 is the bottom, side 1 the right, sides 2 and 3 run backwards as top and left.
+    ids = [runs[0], runs[1], runs[2][::-1], runs[3][::-1]]
+    side_uv = [node_uv(nodes, surface, verts, uv, r) for r in ids]
+    grid = coons_grid(*side_uv)
+    number = np.full(grid.shape[:2], -1, dtype=np.int64)
+    number[:, 0], number[-1, :], number[:, -1], number[0, :] = ids
+    return OutlineGrid(grid, number, side_uv, loop_area(node_uv(nodes, surface, verts, uv, ring)) < 0)
 
 
 def coons_partition(
@@ -193,39 +240,25 @@ def coons_partition(
     """
     verts, faces_l, V, uv, loops = flat
     ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
-    at = [int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in sides.corners]
-    runs = []
-    for k in range(4):
-        a, b = at[k], at[(k + 1) % 4]
-        runs.append(ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]])
-    if len(runs[0]) != len(runs[2]) or len(runs[1]) != len(runs[3]):
+    outline = outline_grid(surface, nodes, verts, uv, ring, sides.corners)
+    if outline is None:
         return None
-    # Corner k at (0,0): side 0 is the bottom, side 1 the right, sides 2 and 3 run backwards as top and left.
-    ids = [runs[0], runs[1], runs[2][::-1], runs[3][::-1]]
-    side_uv = [node_uv(nodes, surface, verts, uv, r) for r in ids]
-    grid = coons_grid(*side_uv)
-    n, m = grid.shape[0] - 1, grid.shape[1] - 1
+    n, m = outline.grid.shape[0] - 1, outline.grid.shape[1] - 1
+    local = grid_quads(n, m)
     free = np.zeros((n + 1, m + 1), dtype=bool)
     free[1:-1, 1:-1] = True
-    grid = optimise_quads(grid.reshape(-1, 2), grid_quads(n, m), free.ravel(), cell_size).reshape(grid.shape)
+    grid = optimise_quads(outline.grid.reshape(-1, 2), local, free.ravel(), cell_size).reshape(outline.grid.shape)
     inner = grid[1:-1, 1:-1].reshape(-1, 2)
     tri, bary = locate(inner, uv, faces_l)
     if (tri < 0).any():
         return None
-    number = np.empty((n + 1, m + 1), dtype=np.int64)
-    number[:, 0], number[-1, :], number[:, -1], number[0, :] = ids[0], ids[1], ids[2], ids[3]
-    number[1:-1, 1:-1] = first_new_node + np.arange(len(inner)).reshape(n - 1, m - 1)
-    local = grid_quads(n, m)
-    flat_pts = grid.reshape(-1, 2)[local]
-    area = 0.5 * np.sum(flat_pts[..., 0] * np.roll(flat_pts[..., 1], -1, 1) - np.roll(flat_pts[..., 0], -1, 1) * flat_pts[..., 1], 1)
-    # The quads follow the loop's winding; the flattening may mirror it, and then every area changes sign.
-    outline = uv[loops[0]]
-    mirrored = np.sum(outline[:, 0] * np.roll(outline[:, 1], -1) - np.roll(outline[:, 0], -1) * outline[:, 1]) < 0
-    if ((-area if mirrored else area) <= 0).any():
+    area = polygon_areas(grid.reshape(-1, 2), local)
+    if ((-area if outline.mirrored else area) <= 0).any():
         return None
+    number = outline.number.copy()
+    number[1:-1, 1:-1] = first_new_node + np.arange(len(inner)).reshape(n - 1, m - 1)
     quads = number.reshape(-1)[local]
     new_points = np.einsum("ij,ijk->ik", bary, V[faces_l[tri]])
-    boundary_uv = np.vstack(side_uv)
     return Patch(
         new_points=new_points,
         new_faces=face_ids[tri],
@@ -234,5 +267,5 @@ def coons_partition(
         uv_vertices=uv,
         uv_faces=faces_l,
         grid_uv=inner,
-        node_uv=boundary_uv,
+        node_uv=np.vstack(outline.side_uv),
     )

@@ -5,6 +5,17 @@ from __future__ import annotations
 import numpy as np
 
 
+def polygon_areas(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
+    """(p,) float: signed (shoelace) areas of polygons (p, k) int over 2-D points (n, 2), positive counter-clockwise."""
+    p = points[polygons]
+    return 0.5 * np.sum(p[..., 0] * np.roll(p[..., 1], -1, -1) - np.roll(p[..., 0], -1, -1) * p[..., 1], axis=-1)
+
+
+def loop_area(loop: np.ndarray) -> float:
+    """Signed area of one closed polygon (k, 2)."""
+    return float(polygon_areas(loop, np.arange(len(loop))[None])[0])
+
+
 def quad_skew_aspect(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Skew and aspect ratio of quadrilaterals.
 
