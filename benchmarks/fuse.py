@@ -49,8 +49,7 @@ def _graph_for(target: int):
         cfg = Config(
             cell_size=L, offset=0.94 * L, angle_criterion=0.87, sample_length=min(0.025, L / 3), strut_diameter=0.12 * L, cell="thesis"
         )
-        s, rep = prepare(half_cylinder(), cfg)
-        res = mesh_stage(s, rep, cfg, {})
+        res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
         graph_stage(res)
         return cfg, res
 

@@ -34,7 +34,7 @@ from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
 from .truss.graph import LatticeGraph, build_graph, check_graph
 from .truss.hubs import pieces as lattice_pieces
-from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter
+from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter, strut_distances
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -247,13 +247,18 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     grading = grading if grading is not None else cfg.strut_grading
     given = strut_diameter if strut_diameter is not None else cfg.strut_diameter
     left_out = 0
+    distances = strut_distances(g.nodes, g.struts)
     if grading is None and cfg.target_density is None:
         # A few distorted cells must not set the diameter of the whole lattice: leave them out.
         wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
-        g, left_out = _without_crowded_cells(res, g, template, wanted)
+        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances)
+        if len(elements):
+            g = _without_cells(res, template, elements, kept)
+            distances = strut_distances(g.nodes, g.struts)
+            left_out = len(elements)
     report.setdefault("estimates", {})["struts"] = int(len(g.struts))
     vol_cells = cell_volume(res.cells)
-    spacing, where = clearance(g.nodes, g.struts)
+    spacing, where = clearance(g.nodes, g.struts, distances)
     at = f"({where[0]:.4g}, {where[1]:.4g}, {where[2]:.4g})"
     if not spacing > 1e-6 * cfg.cell_size:
         raise InputError(
@@ -304,26 +309,11 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     res.graph, res.template = g, template
 
 
-def _without_crowded_cells(res: Result, g: LatticeGraph, template, diameters: np.ndarray) -> tuple[LatticeGraph, int]:
-    """The graph without the few cells that would crowd their struts closer than the largest diameter it can keep.
+def _without_cells(res: Result, template, elements: np.ndarray, kept: float) -> LatticeGraph:
+    """The graph rebuilt without the cells on surface ``elements`` (e,) int that crowd struts of diameter ``kept``.
 
-    A lattice crowded everywhere is returned as it is, for a thinner strut
-    or a clear error. ``res.mesh`` and ``res.cells`` lose the same cells.
-
-    Parameters
-    ----------
-    diameters : (k,) float
-        Candidate clearances, largest first (see :func:`~cqcell.truss.spacing.crowded_cells`).
-
-    Returns
-    -------
-    graph : LatticeGraph
-    left_out : int
-        Surface elements left out (cells per element: the layers).
+    ``res.mesh`` and ``res.cells`` lose the same cells.
     """
-    kept, elements = crowded_cells(g, res.mesh.n_elements, diameters)
-    if len(elements) == 0:
-        return g, 0
     cfg = res.config
     log.warning(
         "left out %d cell(s) whose struts would come within %.3g of the struts of a neighbouring cell (distorted "
@@ -334,7 +324,7 @@ def _without_crowded_cells(res: Result, g: LatticeGraph, template, diameters: np
     res.mesh = without_elements(res.mesh, elements)
     res.cells = _cells(res.mesh, res.offsets)
     res.report["cells"] = cell_statistics(res.cells)
-    return build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size), len(elements)
+    return build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
 
 
 def hub_layout_of(res: Result):

@@ -158,8 +158,7 @@ def test_every_template_fuses_on_the_half_cylinder(name):
 
     L = 0.35
     cfg = Config(cell_size=L, offset=0.94 * L, angle_criterion=0.87, sample_length=0.025, strut_diameter=0.12 * L, cell=name)
-    s, rep = prepare(half_cylinder(), cfg)
-    res = mesh_stage(s, rep, cfg, {})
+    res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
     graph_stage(res)
     g = res.graph
     r = fuse_lattice(g.nodes, g.struts, g.radii_ends)

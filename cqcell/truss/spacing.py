@@ -17,7 +17,7 @@ from ..errors import InputError
 from ..geometry import segment_segment_distance
 from .graph import LatticeGraph, strut_pairs_near
 
-log = logging.getLogger("cqcell")
+log = logging.getLogger(__name__)
 
 NOMINAL = 0.12
 """Default strut diameter as a fraction of the cell size."""
@@ -51,8 +51,10 @@ def strut_distances(nodes: np.ndarray, struts: np.ndarray) -> tuple[np.ndarray, 
     return pairs, segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
 
 
-def clearance(nodes: np.ndarray, struts: np.ndarray) -> tuple[float, np.ndarray]:
+def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple | None = None) -> tuple[float, np.ndarray]:
     """Smallest distance between two struts that share no node: the largest diameter that keeps them apart.
+
+    ``distances`` is :func:`strut_distances` of the same struts, when the caller has it.
 
     Returns
     -------
@@ -61,7 +63,7 @@ def clearance(nodes: np.ndarray, struts: np.ndarray) -> tuple[float, np.ndarray]
     where : (3,) float
         Midpoint of the closest pair's first strut.
     """
-    pairs, d = strut_distances(nodes, struts)
+    pairs, d = distances if distances is not None else strut_distances(nodes, struts)
     if len(d) == 0:
         return float("inf"), nodes.mean(axis=0)
     k = int(np.argmin(d))
@@ -69,7 +71,7 @@ def clearance(nodes: np.ndarray, struts: np.ndarray) -> tuple[float, np.ndarray]
     return float(d[k]), 0.5 * (nodes[a[0]] + nodes[a[1]])
 
 
-def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray) -> tuple[float, np.ndarray]:
+def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple | None = None) -> tuple[float, np.ndarray]:
     """The largest of ``diameters`` that leaving out a few cells allows, and those cells.
 
     Parameters
@@ -80,6 +82,8 @@ def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray) -> tu
     diameters : (k,) float
         Candidate strut diameters, largest first; struts closer than one of
         them to a strut they share no node with are crowded at it.
+    distances : tuple or None
+        :func:`strut_distances` of ``g``, when the caller has it.
 
     Returns
     -------
@@ -89,7 +93,7 @@ def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray) -> tu
     elements : (e,) int
         The surface elements whose cells hold a crowded strut.
     """
-    pairs, dist = strut_distances(g.nodes, g.struts)
+    pairs, dist = distances if distances is not None else strut_distances(g.nodes, g.struts)
     for d in diameters:
         elements = g.elements_of(np.unique(pairs[dist < d]))
         if len(elements) <= CROWDED_SHARE * n_elements:
