@@ -265,8 +265,14 @@ def test_flip_caps_removes_flat_triangles_and_keeps_the_mesh_closed():
     assert c.watertight and c.winding_consistent and c.bodies == 1
 
 
-def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_path):
-    """A merged hub from a real part: with default frames the STEP reader rebuilds one sphere face open."""
+@pytest.mark.parametrize("name", ["seam_hub", "plate_hub", "plate_hub_2"])
+def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_path, name):
+    """Merged hubs from real parts: with default frames the STEP reader rebuilds a sphere face wrongly.
+
+    ``seam_hub`` (two-body export) reads back open. The plate's hubs (8 and 7
+    spheres) read back with a sphere face larger than written under every
+    strut-based frame. Seams run through material in one piece save them all.
+    """
     import json
 
     from cqcell.cad.export import read_step, write_step
@@ -275,14 +281,15 @@ def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_pat
 
     from .conftest import DATA
 
-    spec = json.loads((DATA / "seam_hub.json").read_text())
+    spec = json.loads((DATA / f"{name}.json").read_text())
     spheres = [(np.array(c), r) for c, r in spec["spheres"]]
     stubs = [(np.array(m), np.array(e), a, b) for m, e, a, b in spec["stubs"]]
     plain = _fused_hub(_hub_parts(spheres, stubs, -1), 0.0)
     assert plain is not None and is_valid(plain) and seam_broken(plain)
+    assert not reads_back(plain)
     hub = _build_hub(spheres, stubs, 1e-6)
     write_step(hub, tmp_path / "hub.step")
     back = read_step(tmp_path / "hub.step")
     assert count(back, TopAbs_SOLID) == 1 and is_valid(back)
-    assert volume(back) == pytest.approx(volume(plain), rel=1e-4)
-    assert reads_back(hub)
+    assert volume(back) == pytest.approx(volume(plain), rel=1e-5)
+    assert reads_back(hub) and not seam_broken(hub)

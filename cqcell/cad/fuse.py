@@ -48,7 +48,7 @@ from OCP.TopTools import TopTools_ListOfShape
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from .direct import direct_solids, sphere_frames
-from .seams import reads_back, seam_broken
+from .seams import material_seam_frame, reads_back, seam_broken
 from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume
 
 log = logging.getLogger(__name__)
@@ -105,15 +105,24 @@ def _one_valid_solid(shape: TopoDS_Shape) -> bool:
 
 
 def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
-    """Spheres and half-struts of a hub; ``alternative`` >= 0 puts each sphere's pole in its that-th best strut hole."""
+    """Spheres and half-struts of a hub.
+
+    ``alternative`` -1 keeps poles and seams away from the struts, -2 runs
+    each seam through material in one piece (:func:`material_seam_frame`,
+    for merged hubs), and k >= 0 puts each sphere's pole in its k-th best
+    strut hole.
+    """
     parts = []
-    for c, r in spheres:
+    for i, (c, r) in enumerate(spheres):
         # A strut that starts at this sphere's centre (one whole inside the hub) points to its far end.
         dirs = np.array([m - c if np.linalg.norm(m - c) > 1e-12 * r else e - c for m, e, _, _ in stubs]).reshape(-1, 3)
         norms = np.linalg.norm(dirs, axis=1)
         dirs = dirs[norms > 1e-12 * r] / norms[norms > 1e-12 * r, None]
         if not len(dirs):
             frame = None
+        elif alternative == -2:
+            others = spheres[:i] + spheres[i + 1 :]
+            frame = material_seam_frame(c, r, others, stubs) or sphere_frame(dirs)
         elif alternative < 0:
             frame = sphere_frame(dirs)
         else:
@@ -145,11 +154,12 @@ def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     its input and returns two solids where adding the same pieces one at a
     time gives one; so a failed one-shot fuse is retried incrementally, then
     both again with a small fuzzy value. If all of that fails, or the hub
-    would not read back from STEP (:mod:`cqcell.cad.seams`), the spheres are
-    turned so that a pole lies inside a strut hole (up to three ways).
+    would not read back from STEP (:mod:`cqcell.cad.seams`), the spheres of
+    a merged hub are turned so that their seams run through material, and
+    then each so that a pole lies inside a strut hole (up to three ways).
     """
     fallback = None
-    for alternative in (-1, 0, 1, 2) if spheres else (-1,):
+    for alternative in ((-1, -2, 0, 1, 2) if len(spheres) > 1 else (-1, 0, 1, 2)) if spheres else (-1,):
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
             break

@@ -5,9 +5,13 @@ merged hub. When the sphere's seam runs through two or more of those holes,
 the face's outer wire holds several pieces of the seam. OCCT keeps that face
 valid in memory, but its STEP reader can rebuild it as one face per wire and
 lose the seam pieces: the re-imported solid is then open
-(``BRepCheck_UnorientableShape``). Such hubs are written and read back once
-in memory, and rebuilt with their poles turned into strut holes when that
-fails; hubs with whole seams skip the check.
+(``BRepCheck_UnorientableShape``), or as a face larger than the sphere
+(``BRepCheck_BadOrientationOfSubshape``). Such hubs are written and read back
+once in memory, and rebuilt with their poles turned into strut holes when that
+fails; hubs with whole seams skip the check. In a merged hub the other
+spheres cut large caps, which the strut-based frames do not see:
+:func:`material_seam_frame` turns each sphere so that its seam runs through
+material in one piece.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import os
 import tempfile
 
+import numpy as np
 from OCP.BRep import BRep_Tool
 from OCP.BRepAdaptor import BRepAdaptor_Surface
 from OCP.GeomAbs import GeomAbs_Sphere
@@ -24,7 +29,9 @@ from OCP.TopoDS import TopoDS, TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 
 from .export import read_step, write_step
-from .solids import count, is_valid, volume
+from .solids import _FRAMES, count, is_valid, volume
+
+_MERIDIAN = np.linspace(-np.pi / 2, np.pi / 2, 49)  # samples of the seam, pole to pole
 
 
 def seam_broken(shape: TopoDS_Shape) -> bool:
@@ -56,3 +63,58 @@ def reads_back(shape: TopoDS_Shape, rel_tol: float = 1e-6) -> bool:
         os.unlink(path)
     v = volume(shape)
     return count(back, TopAbs_SOLID) == 1 and is_valid(back) and abs(volume(back) - v) <= rel_tol * abs(v)
+
+
+def _depth(points: np.ndarray, spheres: list, stubs: list) -> np.ndarray:
+    """(..., ) float: how far each point (..., 3) lies outside every other part of a hub (negative inside one).
+
+    ``spheres`` are (centre, radius), ``stubs`` (m, e, r_m, r_e) truncated cones from m to e.
+    """
+    out = np.full(points.shape[:-1], np.inf)
+    for c, r in spheres:
+        out = np.minimum(out, np.linalg.norm(points - np.asarray(c), axis=-1) - r)
+    for m, e, rm, re in stubs:
+        m, e = np.asarray(m, float), np.asarray(e, float)
+        d = e - m
+        length2 = float(d @ d)
+        if length2 <= 0:
+            continue
+        t = ((points - m) @ d) / length2
+        inside_span = (t > 0) & (t < 1)
+        tc = np.clip(t, 0, 1)
+        radial = np.linalg.norm(points - (m + tc[..., None] * d), axis=-1) - (rm + tc * (re - rm))
+        out = np.minimum(out, np.where(inside_span, radial, np.inf))
+    return out
+
+
+def material_seam_frame(centre: np.ndarray, radius: float, others: list, stubs: list) -> tuple[np.ndarray, np.ndarray] | None:
+    """A sphere frame whose seam meridian runs through material in one piece, or None.
+
+    Parameters
+    ----------
+    centre : (3,) float
+    radius : float
+    others : list of (centre, radius)
+        The hub's other spheres.
+    stubs : list of (m, e, r_m, r_e)
+        The hub's half-struts.
+
+    Returns
+    -------
+    (axis, seam) or None
+        Of the candidate frames whose seam leaves and enters holes at most
+        once, the one whose poles lie deepest inside material or a hole.
+    """
+    axes, xs = _FRAMES
+    v = _MERIDIAN
+    pts = np.asarray(centre, float) + radius * (np.cos(v)[None, :, None] * xs[:, None, :] + np.sin(v)[None, :, None] * axes[:, None, :])
+    depth = _depth(pts, others, stubs)  # (frames, samples)
+    solid = depth > 0
+    runs = solid[:, 0].astype(int) + np.count_nonzero(solid[:, 1:] & ~solid[:, :-1], axis=1)
+    ok = runs == 1
+    if not ok.any():
+        return None
+    # A pole near a hole's rim puts a tiny seam piece or a near-degenerate corner there.
+    pole_depth = np.minimum(np.abs(depth[:, 0]), np.abs(depth[:, -1]))
+    best = int(np.argmax(np.where(ok, pole_depth, -np.inf)))
+    return axes[best], xs[best]
