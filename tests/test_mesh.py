@@ -93,15 +93,21 @@ def test_real_models_conform(name):
 
 @pytest.mark.parametrize("name", ["half_cylinder", "hemisphere"])
 def test_mesh_does_not_depend_on_the_model_units(name):
-    """The same surface in other units (exactly or with rounding noise) gives the same mesh, scaled."""
-    results = []
+    """The same surface in other units (exactly or with rounding noise) gives the same mesh, scaled.
+
+    The global relaxation converges to a tolerance, so the mean skew agrees
+    to 1e-4 of itself, not to the last bit.
+    """
+    results, skews = [], []
     for scale in (1.0, 1.0 + 1e-7, 25.4):
         s, _ = surface_from_triangles(EXAMPLES[name]() * scale)
         L = 0.12 * scale
         m = build_surface_mesh(s, sample(s, L / 4), L, 0.9)
         skew, _ = quad_skew_aspect(m.points[m.quads])
-        results.append((m.partitions.count, len(m.quads), len(m.tris), round(float(skew.mean()), 6)))
+        results.append((m.partitions.count, len(m.quads), len(m.tris)))
+        skews.append(float(skew.mean()))
     assert results[0] == results[1] == results[2], results
+    assert skews[1] == pytest.approx(skews[0], rel=1e-4) and skews[2] == pytest.approx(skews[0], rel=1e-4), skews
 
 
 def test_a_rectangle_that_is_no_multiple_of_the_cell_is_meshed_without_skew():

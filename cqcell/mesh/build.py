@@ -20,7 +20,9 @@ from .matching import BoundaryLines, match_boundaries, zip_cracks
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
 from .patches import coons_partition, find_patches, interval_counts
+from .principal import principal_partition
 from .quality import conformity, newell_normals, quad_skew_aspect, side_lengths
+from .relax import relax_on_surface
 from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
 
 log = logging.getLogger(__name__)
@@ -131,7 +133,11 @@ def build_surface_mesh(
     if mesher is not Mesher.GRID:
         patched = _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs)
         if patched is not None:
-            candidates.append(patched)
+            candidates.append(_relaxed(surface, patched, L))
+        if not snap_to_samples:
+            principal = _principal_mesh(surface, L, flattening, merge_pairs)
+            if principal is not None:
+                candidates.append(principal)
     if mesher is not Mesher.PATCHES or not candidates:
         # Grid spacing matched to the boundary nodes is exact on developable partitions and can
         # stretch cells on doubly curved ones: build both and keep the better mesh.
@@ -150,10 +156,11 @@ def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, 
     flat: dict = {}
     found = find_patches(surface, parts, nodes, flattening, flat)
     plates = find_holed_plates(surface, parts, nodes, flattening, flat, L)
+    areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
     def counts_for(plates):
         try:
-            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates))
+            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas)
         except MeshError:
             return None
 
@@ -166,6 +173,38 @@ def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, 
     patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
     structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates}
     return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
+
+
+def _relaxed(surface: Surface, mesh: SurfaceMesh, L: float) -> SurfaceMesh:
+    """The mesh with all its nodes optimised at once on the surface (:mod:`cqcell.mesh.relax`), when that scores better."""
+    # Patch corners on the surface's boundary stay: there two partitions meet it.
+    parts_at = np.zeros((len(mesh.points), mesh.partitions.count), dtype=bool)
+    for k in range(4):
+        parts_at[mesh.quads[:, k], mesh.quad_partition] = True
+    fixed = mesh.on_surface_edge & (parts_at.sum(axis=1) >= 2)
+    points, kind, ref = relax_on_surface(surface, mesh.points, mesh.kind, mesh.ref, mesh.quads, mesh.tris, mesh.on_surface_edge, fixed, L)
+    relaxed = dataclasses.replace(mesh, points=points, kind=kind.astype(mesh.kind.dtype), ref=ref)
+    return relaxed if mesh_score(relaxed, L) < mesh_score(mesh, L) else mesh
+
+
+def _principal_mesh(surface, L, flattening, merge_pairs) -> SurfaceMesh | None:
+    """Structured patches on the polycube-like partitions (:mod:`cqcell.mesh.principal`), lifted to ``surface``.
+
+    None when the cut changes nothing (the normal partitions already follow
+    the axes) or no patch layout exists on it.
+    """
+    cut, parts = principal_partition(surface, L)
+    if not cut.changed:
+        return None
+    nodes = boundary_nodes(cut.surface, parts.labels, L)
+    mesh = _patch_mesh(cut.surface, None, parts, nodes, L, flattening, False, merge_pairs)
+    if mesh is None:
+        return None
+    kind, ref = cut.lift(mesh.kind, mesh.ref)
+    lifted = dataclasses.replace(
+        mesh, kind=kind.astype(mesh.kind.dtype), ref=ref, partitions=cut.partitions_on_input(parts, len(surface.faces))
+    )
+    return _relaxed(surface, lifted, L)
 
 
 def without_elements(mesh: SurfaceMesh, drop: np.ndarray) -> SurfaceMesh:

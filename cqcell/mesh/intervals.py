@@ -6,6 +6,12 @@ as on the side opposite. That is a small integer program: choose counts
 ``n_c >= 1`` closest to ``length_c / L`` (the sum of ``|n_c - length_c / L|``
 is minimised), subject to the patches' equalities and, where a pattern asks
 for it, even sums. ``scipy.optimize.milp`` (HiGHS) solves it exactly.
+
+A second term, weighted :data:`SPAN_WEIGHT`, pulls each pair of opposite
+sides towards the patch's mean span across them (:attr:`Layout.spans`). A
+doubly curved patch is wider in its middle than along its sides (a
+capsule's side strip, a sphere's cap), and where opposite sides differ,
+every count between their targets costs the same in the first term.
 """
 
 from __future__ import annotations
@@ -17,6 +23,9 @@ import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from ..errors import MeshError
+
+SPAN_WEIGHT = 0.5
+"""Weight of the mean-span term against the sides' own targets."""
 
 
 @dataclass(frozen=True)
@@ -34,12 +43,17 @@ class Layout:
         Curve lists whose counts must sum to an even number.
     fixed : list of (list of int, int)
         Curve lists and the count their sum must have.
+    spans : list of float or None
+        Per equal pair, the length its two sides' counts together should
+        cover (twice the patch's mean span across them); None takes the
+        sides' own lengths.
     """
 
     lengths: np.ndarray
     equal: list[tuple[list[int], list[int]]] = field(default_factory=list)
     even: list[list[int]] = field(default_factory=list)
     fixed: list[tuple[list[int], int]] = field(default_factory=list)
+    spans: list[float | None] | None = None
 
 
 def quad_constraints(sides: Sequence[Sequence[int]]) -> list[tuple[list[int], list[int]]]:
@@ -72,9 +86,11 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
     target = np.asarray(layout.lengths, float) / float(cell_size)
     c = len(target)
     n_even = len(layout.even)
-    # Variables: counts n (c), deviations t >= |n - target| (c), and k with sum = 2 k per even constraint.
-    nv = 2 * c + n_even
-    cost = np.r_[np.zeros(c), np.ones(c), np.zeros(n_even)]
+    n_pairs = len(layout.equal)
+    # Variables: counts n (c), deviations t >= |n - target| (c), k with sum = 2 k per even constraint,
+    # and per equal pair a deviation s >= |sum left + sum right - their targets|.
+    nv = 2 * c + n_even + n_pairs
+    cost = np.r_[np.zeros(c), np.ones(c), np.zeros(n_even), np.full(n_pairs, SPAN_WEIGHT)]
     rows, lo, hi = [], [], []
 
     def row() -> np.ndarray:
@@ -87,11 +103,19 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
         b = row()
         b[i], b[c + i] = 1.0, 1.0  # n + t >= target
         rows.append(b), lo.append(target[i]), hi.append(np.inf)
-    for left, right in layout.equal:
+    for j, (left, right) in enumerate(layout.equal):
         a = row()
         np.add.at(a, np.asarray(left, int), 1.0)
         np.add.at(a, np.asarray(right, int), -1.0)
         rows.append(a), lo.append(0.0), hi.append(0.0)
+        both = np.r_[np.asarray(left, int), np.asarray(right, int)]
+        span = layout.spans[j] if layout.spans is not None else None
+        want = float(target[both].sum()) if span is None else float(span) / float(cell_size)
+        for sign in (1.0, -1.0):
+            b = row()
+            np.add.at(b, both, sign)
+            b[2 * c + n_even + j] = -1.0  # sign * (sum - want) <= s
+            rows.append(b), lo.append(-np.inf), hi.append(sign * want)
     for curves, value in layout.fixed:
         a = row()
         np.add.at(a, np.asarray(curves, int), 1.0)
@@ -101,8 +125,10 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
         np.add.at(a, np.asarray(curves, int), 1.0)
         a[2 * c + j] = -2.0
         rows.append(a), lo.append(0.0), hi.append(0.0)
-    integrality = np.r_[np.ones(c), np.zeros(c), np.ones(n_even)]
-    bounds = Bounds(np.r_[np.broadcast_to(np.asarray(minimum, float), (c,)), np.zeros(c), np.zeros(n_even)], np.full(nv, np.inf))
+    integrality = np.r_[np.ones(c), np.zeros(c), np.ones(n_even), np.zeros(n_pairs)]
+    bounds = Bounds(
+        np.r_[np.broadcast_to(np.asarray(minimum, float), (c,)), np.zeros(c), np.zeros(n_even), np.zeros(n_pairs)], np.full(nv, np.inf)
+    )
     res = milp(cost, constraints=LinearConstraint(np.array(rows), lo, hi), integrality=integrality, bounds=bounds)
     if res.status != 0 or res.x is None:
         raise MeshError(f"no segment counts satisfy the patch layout ({res.message})")

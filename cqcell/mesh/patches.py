@@ -29,7 +29,7 @@ PATCH_CORNER = np.radians(50.0)
 """A boundary node turning by more than this (in the flattened partition) is a patch corner."""
 STRAIGHT = np.radians(30.0)
 """Every other boundary node must turn by less, or the partition is no patch."""
-TAPER = 1.2
+TAPER = 1.3
 """Longest over shortest of two opposite sides: with equal counts, a patch that tapers more stretches its cells."""
 
 
@@ -162,8 +162,23 @@ def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, meth
     return found
 
 
+def mean_spans(sides: list[float], area: float) -> tuple[float, float]:
+    """The mean spans of a four-sided patch across its two pairs of sides (lengths ``sides``, 4, in order).
+
+    Their product is the area and their ratio that of the pairs' mean lengths:
+    a doubly curved patch is wider in the middle than along its sides.
+    """
+    a, b = (sides[0] + sides[2]) / 2, (sides[1] + sides[3]) / 2
+    r = a / b if b > 0 else 1.0
+    return float(np.sqrt(area * r)), float(np.sqrt(area / r))
+
+
 def interval_counts(
-    nodes: BoundaryNodes, patches: list[PatchSides], cell_size: float, fixed: list[tuple[list[int], int]] = ()
+    nodes: BoundaryNodes,
+    patches: list[PatchSides],
+    cell_size: float,
+    fixed: list[tuple[list[int], int]] = (),
+    areas: dict[int, float] | None = None,
 ) -> np.ndarray:
     """(c,) int: segments per boundary line that make every patch's opposite sides agree.
 
@@ -173,9 +188,19 @@ def interval_counts(
         Four-sided partitions and the outlines of plates with holes.
     fixed : list of (list of int, int)
         Boundary lines and the count their sum must have.
+    areas : dict or None
+        Area of each plain patch's partition: its counts then follow its
+        mean spans (:func:`mean_spans`) where the sides leave a choice.
     """
-    equal = [pair for ps in patches for pair in quad_constraints(ps.chains)]
-    return assign_intervals(Layout(nodes.chain_lengths, equal, fixed=list(fixed)), cell_size, nodes.fewest_pieces)
+    equal, spans = [], []
+    for ps in patches:
+        equal.extend(quad_constraints(ps.chains))
+        if areas is not None and ps.partition in areas:
+            m = mean_spans([float(nodes.chain_lengths[c].sum()) for c in ps.chains], areas[ps.partition])
+            spans.extend([2 * m[0], 2 * m[1]])
+        else:
+            spans.extend([None, None])
+    return assign_intervals(Layout(nodes.chain_lengths, equal, fixed=list(fixed), spans=spans), cell_size, nodes.fewest_pieces)
 
 
 @dataclass(frozen=True)
