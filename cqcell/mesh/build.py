@@ -135,7 +135,7 @@ def build_surface_mesh(
         if patched is not None:
             candidates.append(_relaxed(surface, patched, L))
         if not snap_to_samples:
-            principal = _principal_mesh(surface, L, flattening, merge_pairs)
+            principal = _principal_mesh(surface, L, flattening, merge_pairs, parts)
             if principal is not None:
                 candidates.append(principal)
     if mesher is not Mesher.PATCHES or not candidates:
@@ -187,14 +187,14 @@ def _relaxed(surface: Surface, mesh: SurfaceMesh, L: float) -> SurfaceMesh:
     return relaxed if mesh_score(relaxed, L) < mesh_score(mesh, L) else mesh
 
 
-def _principal_mesh(surface, L, flattening, merge_pairs) -> SurfaceMesh | None:
+def _principal_mesh(surface, L, flattening, merge_pairs, base: Partitions | None = None) -> SurfaceMesh | None:
     """Structured patches on the polycube-like partitions (:mod:`cqcell.mesh.principal`), lifted to ``surface``.
 
-    None when the cut changes nothing (the normal partitions already follow
-    the axes) or no patch layout exists on it.
+    None when it gives the partitions ``base`` already has, or no patch
+    layout exists on it.
     """
     cut, parts = principal_partition(surface, L)
-    if not cut.changed:
+    if base is not None and not cut.changed and np.array_equal(parts.labels, base.labels):
         return None
     nodes = boundary_nodes(cut.surface, parts.labels, L)
     mesh = _patch_mesh(cut.surface, None, parts, nodes, L, flattening, False, merge_pairs)
