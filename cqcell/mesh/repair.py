@@ -77,7 +77,11 @@ def merge_triangle_pairs(
     for k in cand.tolist():
         # Integer weights keep the matching exact; every weight is positive, so cardinality comes first.
         graph.add_edge(int(t1[k]), int(t2[k]), weight=int(round(1000 * (200.0 - cost[k]))), pair=k)
-    matching = nx.max_weight_matching(graph, maxcardinality=True)
+    # A matching is the union of its components' matchings; the blossom algorithm's cost grows
+    # much faster than linearly, so the bands of triangles are matched one at a time.
+    matching = set()
+    for part in nx.connected_components(graph):
+        matching |= nx.max_weight_matching(graph.subgraph(part), maxcardinality=True)
     chosen = np.array(sorted(graph.edges[u, v]["pair"] for u, v in matching), dtype=np.int64)
     used = np.zeros(len(tris), dtype=bool)
     used[t1[chosen]] = used[t2[chosen]] = True
