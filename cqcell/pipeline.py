@@ -367,6 +367,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
             "seconds_hubs": fused.seconds_hubs,
             "seconds_glue": fused.seconds_glue,
             "glue_mode": fused.glue_mode,
+            "cavities_filled": fused.cavities_filled,
             "relative_density": fused.volume / report["lattice"]["cell_volume"],
         }
         if stage is not None:
@@ -380,7 +381,15 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     with _timed(report, "stl"):
         mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, pieces)
     check = how.pop("check")
-    if check.cavities:
+    if how.get("cavities_filled"):
+        log.warning(
+            "filled %d void(s) of up to %.3g across that the lattice enclosed, where struts and node spheres close around "
+            "empty space (squeezed cells), so that no powder or resin is trapped there%s",
+            how["cavities_filled"],
+            how["largest_cavity"],
+            "; the STEP solid is filled alike" if res.solid is not None and res.solid.cavities_filled else "",
+        )
+    elif check.cavities:
         log.warning(
             "the lattice encloses %d void(s) where struts and node spheres close around empty space (thin walls whose two "
             "layers meet); powder or resin stays trapped there: a smaller --cell-size or --offset avoids it",

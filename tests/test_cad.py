@@ -293,3 +293,35 @@ def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_pat
     assert count(back, TopAbs_SOLID) == 1 and is_valid(back)
     assert volume(back) == pytest.approx(volume(plain), rel=1e-5)
     assert reads_back(hub) and not seam_broken(hub)
+
+
+def test_voids_the_lattice_encloses_are_filled_in_the_stl_and_the_step():
+    """A hollow box (a shell wound inwards inside the outer one) loses its void in both outputs; nothing else changes."""
+    import cadquery as cq
+    import trimesh
+
+    from cqcell.cad.solids import without_cavities
+    from cqcell.mesh_out.stl import without_cavity_shells
+
+    outer = trimesh.creation.box((4.0, 4.0, 4.0))
+    inner = trimesh.creation.box((1.0, 2.0, 1.0))
+    inner.invert()
+    hollow = trimesh.util.concatenate([outer, inner])
+    c = check_mesh(hollow)
+    assert c.watertight and c.bodies == 1 and c.cavities == 1 and c.volume == pytest.approx(64.0 - 2.0)
+    filled, largest = without_cavity_shells(hollow)
+    c = check_mesh(filled)
+    assert c.ok and c.cavities == 0 and c.volume == pytest.approx(64.0) and largest == pytest.approx(2.0)
+    # Two bodies, one hollow: only the void goes.
+    other = trimesh.creation.box((1.0, 1.0, 1.0))
+    other.apply_translation([10.0, 0, 0])
+    filled, _ = without_cavity_shells(trimesh.util.concatenate([hollow, other]))
+    c = check_mesh(filled, 2)
+    assert c.ok and c.bodies == 2 and c.volume == pytest.approx(65.0)
+
+    solid = cq.Workplane().box(4, 4, 4).cut(cq.Workplane().box(1, 2, 1)).val().wrapped
+    assert volume(solid) == pytest.approx(62.0)
+    out, n = without_cavities(solid)
+    assert n == 1 and is_valid(out) and count(out, TopAbs_SOLID) == 1 and volume(out) == pytest.approx(64.0)
+    same, n = without_cavities(cq.Workplane().box(4, 4, 4).val().wrapped)
+    assert n == 0 and volume(same) == pytest.approx(64.0)

@@ -49,7 +49,7 @@ from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from .direct import direct_solids, sphere_frames
 from .seams import material_seam_frame, reads_back, seam_broken
-from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume
+from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume, without_cavities
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +63,7 @@ class FuseResult:
     hubs: int
     glue_mode: str
     direct_nodes: int = 0
+    cavities_filled: int = 0
 
 
 _PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
@@ -346,8 +347,13 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t
             log.warning("glue mode %s gave %d solid(s)%s; trying the next mode", name, solids, ", invalid" if solids == bodies else "")
         if shape is None:
             raise CadError(f"the node hubs did not fuse into {bodies} valid solid(s) in any glue mode")
+    filled_shape, filled = without_cavities(shape)
+    if filled and is_valid(filled_shape, parallel=True):
+        shape = filled_shape
+    else:
+        filled = 0
     t2 = time.perf_counter()
-    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames))
+    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames), filled)
 
 
 @contextlib.contextmanager

@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 from OCP.BRep import BRep_Builder
+from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid
 from OCP.BRepCheck import BRepCheck_Analyzer
+from OCP.BRepClass3d import BRepClass3d
 from OCP.BRepGProp import BRepGProp
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
 from OCP.GProp import GProp_GProps
 from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
 from OCP.TopExp import TopExp_Explorer
-from OCP.TopoDS import TopoDS_Compound, TopoDS_Shape
+from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
 
 
 def strut_solid(p0: np.ndarray, p1: np.ndarray, r0: float, r1: float | None = None) -> TopoDS_Shape:
@@ -183,3 +185,25 @@ def topology_counts(shape: TopoDS_Shape) -> dict[str, int]:
         "shells": count(shape, TopAbs_SHELL),
         "faces": count(shape, TopAbs_FACE),
     }
+
+
+def without_cavities(shape: TopoDS_Shape) -> tuple[TopoDS_Shape, int]:
+    """``shape`` with every solid reduced to its outer shell, and how many inner shells (voids) were filled.
+
+    Where struts and node spheres close around empty space, the union is a
+    solid with inner shells: voids that would trap powder or resin.
+    """
+    solids = []
+    filled = 0
+    exp = TopExp_Explorer(shape, TopAbs_SOLID)
+    while exp.More():
+        solid = TopoDS.Solid_s(exp.Current())
+        shells = count(solid, TopAbs_SHELL)
+        if shells > 1:
+            solid = BRepBuilderAPI_MakeSolid(BRepClass3d.OuterShell_s(solid)).Solid()
+            filled += shells - 1
+        solids.append(solid)
+        exp.Next()
+    if not filled:
+        return shape, 0
+    return (solids[0] if len(solids) == 1 else compound(solids)), filled

@@ -34,7 +34,7 @@ def _energy(y, x0, basis, slot, quads, normals, L, weight):
     for k in range(4):
         p, a, b = quads[:, k], quads[:, (k + 1) % 4], quads[:, (k - 1) % 4]
         u, v = x[a] - x[p], x[b] - x[p]
-        nu, nv = np.maximum(np.linalg.norm(u, axis=1), 1e-300), np.maximum(np.linalg.norm(v, axis=1), 1e-300)
+        nu, nv = np.maximum(np.linalg.norm(u, axis=1), 1e-12), np.maximum(np.linalg.norm(v, axis=1), 1e-12)  # in units of L
         inv = 1.0 / (nu * nv)
         c = np.einsum("ij,ij->i", u, v) * inv
         total += float(np.sum(c * c))

@@ -94,14 +94,50 @@ def lattice_mesh(
             mesh = trimesh.Trimesh(v, f, process=False)
             check = check_mesh(mesh, bodies)
         if check.ok:
-            return mesh, {"method": "stitched", "check": check} | info
+            return _filled(mesh, check, bodies, {"method": "stitched"} | info)
         reason = f"its check failed ({check.as_dict()})"
     except StitchError as exc:
         reason = str(exc)
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments)
     mesh = clean_mesh(man, length)
-    return mesh, {"method": "batch union", "stitch_failure": reason, "check": check_mesh(mesh, bodies)}
+    return _filled(mesh, check_mesh(mesh, bodies), bodies, {"method": "batch union", "stitch_failure": reason})
+
+
+def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) -> tuple[trimesh.Trimesh, dict]:
+    """The mesh without its cavity shells (voids enclosed by the lattice), checked again; ``info`` gains the count."""
+    if not check.cavities:
+        return mesh, info | {"check": check, "cavities_filled": 0}
+    filled, largest = without_cavity_shells(mesh)
+    again = check_mesh(filled, bodies)
+    if not again.ok or again.cavities:
+        return mesh, info | {"check": check, "cavities_filled": 0}
+    return filled, info | {"check": again, "cavities_filled": check.cavities, "largest_cavity": largest}
+
+
+def without_cavity_shells(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, float]:
+    """The mesh without the shells wound inwards (negative volume), and the largest extent among them.
+
+    Such a shell bounds a void inside the solid; leaving it out makes the void solid.
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
+    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(v), len(v))), directed=False)
+    p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
+    signed = np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
+    shell = label[f[:, 0]]
+    inward = np.bincount(shell, weights=signed, minlength=len(v)) < 0
+    drop = inward[shell]
+    largest = 0.0
+    for s in np.unique(shell[drop]).tolist():
+        pts = v[np.unique(f[shell == s])]
+        largest = max(largest, float(np.ptp(pts, axis=0).max()))
+    keep = f[~drop]
+    used = np.unique(keep)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return trimesh.Trimesh(v[used], remap[keep], process=False), largest
 
 
 def lattice_manifold(
