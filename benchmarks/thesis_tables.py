@@ -36,6 +36,7 @@ from cqcell.surface.sampling import sample
 
 # The thesis's inputs and reported figures, as the project keeps them for its tests.
 TABLES = Path(__file__).resolve().parents[1] / "tests" / "data" / "thesis_tables.json"
+GMSH11_SIZE = 2.4  # gmsh's quasi-structured Algorithm 11 at h = 2.4 L, as the pure-quad issue measured it
 
 
 def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM, matching=BoundaryMatching.SHARED):
@@ -214,8 +215,9 @@ def _gmsh_peer(vertices, faces, L, algorithm):
         gmsh.option.setNumber("Mesh.RecombineAll", 1)
         gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
         if algorithm == 11:
-            gmsh.option.setNumber("Mesh.MeshSizeMin", 2 * L)
-            gmsh.option.setNumber("Mesh.MeshSizeMax", 2 * L)
+            # At h = 2 L its sides came out near 0.83 L on the hemisphere; 2.4 L brings them near L.
+            gmsh.option.setNumber("Mesh.MeshSizeMin", GMSH11_SIZE * L)
+            gmsh.option.setNumber("Mesh.MeshSizeMax", GMSH11_SIZE * L)
         t0 = time.perf_counter()
         gmsh.model.mesh.generate(2)
         dt = time.perf_counter() - t0
