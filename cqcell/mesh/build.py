@@ -27,6 +27,9 @@ from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pa
 
 log = logging.getLogger(__name__)
 
+SQUARE_SKEW = 0.2
+"""A mesh whose mean skew is below this many degrees is not relaxed: nothing to gain (developable patches are exact)."""
+
 
 @dataclass(eq=False)
 class SurfaceMesh:
@@ -176,7 +179,15 @@ def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, 
 
 
 def _relaxed(surface: Surface, mesh: SurfaceMesh, L: float) -> SurfaceMesh:
-    """The mesh with all its nodes optimised at once on the surface (:mod:`cqcell.mesh.relax`), when that scores better."""
+    """The mesh with all its nodes optimised at once on the surface (:mod:`cqcell.mesh.relax`), when that scores better.
+
+    A mesh already square (developable patches are exact) is returned as it is.
+    """
+    if len(mesh.quads) == 0:
+        return mesh
+    skew, _ = quad_skew_aspect(mesh.points[mesh.quads])
+    if skew.mean() < SQUARE_SKEW:
+        return mesh
     # Patch corners on the surface's boundary stay: there two partitions meet it.
     parts_at = np.zeros((len(mesh.points), mesh.partitions.count), dtype=bool)
     for k in range(4):
