@@ -14,14 +14,27 @@ __version__ = "0.1.0"
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 from .config import Config, Flattening, NodeMode, OffsetMethod, Units  # noqa: E402
+from .diagnostics import CqcellWarning  # noqa: E402
+from .docs import LATTICE_DOC  # noqa: E402
 from .errors import CadError, CqcellError, ExportError, InputError, MeshError, OffsetError, ReadError, TemplateError  # noqa: E402
 
 
-def lattice(surface, cell_size: float, offset: float, cell: str = "thesis", strut_diameter: float | None = None, **options):
-    """Build a conformal lattice; see :func:`cqcell.api.lattice`."""
+def lattice(
+    surface,
+    cell_size: float,
+    offset: float,
+    cell: str = "thesis",
+    strut_diameter: float | None = None,
+    out_dir=None,
+    progress=None,
+    **options,
+):
     from .api import lattice as _lattice
 
-    return _lattice(surface, cell_size=cell_size, offset=offset, cell=cell, strut_diameter=strut_diameter, **options)
+    return _lattice(surface, cell_size, offset, cell, strut_diameter, out_dir, progress, **options)
+
+
+lattice.__doc__ = LATTICE_DOC
 
 
 def register_workplane_plugin() -> None:
@@ -32,7 +45,11 @@ def register_workplane_plugin() -> None:
 
 
 def sweep(surface, cell_size: float, offset: float, diameters, **options):
-    """Yield one result per strut diameter from one mesh; see :func:`cqcell.sweep.sweep`."""
+    """Yield one result per strut diameter from one mesh; see :func:`cqcell.sweep.sweep`.
+
+    ``progress=True`` shows a progress bar; cqcell's warnings arrive as
+    :class:`CqcellWarning` and its errors name keyword arguments.
+    """
     from .sweep import sweep as _sweep
 
     return _sweep(surface, cell_size=cell_size, offset=offset, diameters=diameters, **options)
@@ -42,6 +59,7 @@ __all__ = [
     "CadError",
     "Config",
     "CqcellError",
+    "CqcellWarning",
     "ExportError",
     "Flattening",
     "InputError",

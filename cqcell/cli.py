@@ -15,6 +15,7 @@ import numpy as np
 
 from . import __version__
 from .config import BoundaryMatching, Config, Flattening, Mesher, NodeMode, OffsetMethod, Side, Units, load_toml
+from .diagnostics import progress_bar
 from .errors import CqcellError, InputError
 
 log = logging.getLogger("cqcell")
@@ -257,21 +258,7 @@ class _Formatter(logging.Formatter):
 
 def _progress():
     """A tqdm bar for the B-rep nodes and hubs on a terminal; silent otherwise."""
-    if not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    bar = {"b": None}
-
-    def update(done: int, total: int) -> None:
-        if bar["b"] is None:
-            bar["b"] = tqdm(total=total, unit="node", desc="B-rep nodes", file=sys.stderr)
-        bar["b"].n = done
-        bar["b"].refresh()
-        if done >= total:
-            bar["b"].close()
-
-    return update
+    return progress_bar(sys.stderr.isatty(), file=sys.stderr)
 
 
 def _print_summary(res, quiet: bool) -> None:

@@ -30,9 +30,9 @@ class Flattening(enum.StrEnum):
 class Mesher(enum.StrEnum):
     """How partitions are filled with elements."""
 
-    AUTO = "auto"  # both below, keeping the better mesh (default)
+    AUTO = "auto"  # every mesh below, keeping the best (default)
     GRID = "grid"  # grid squares clipped to the partition, band triangles to its boundary
-    PATCHES = "patches"  # four-sided partitions as structured patches on one interval assignment
+    PATCHES = "patches"  # four-sided partitions as structured patches, on the normal and the polycube-like partitions
 
 
 class BoundaryMatching(enum.StrEnum):
@@ -104,6 +104,49 @@ class Config:
     strut_diameter : float or None
         Constant strut diameter; None chooses 12 % of ``cell_size``, or less
         where neighbouring struts would touch.
+    strut_grading : str or None
+        Graded diameter: ``linear:D_IN:D_OUT``, ``layers:D1,D2,...`` or an
+        expression of x, y, z and h such as ``"0.01 + 0.005*h"``.
+    target_density : float or None
+        Solve for the diameter that gives this relative density (0-1).
+    offset_method : OffsetMethod
+        ``fast`` per-vertex offset (default) or the thesis's ``pointcloud``.
+    flattening : Flattening
+        Partition flattening: ``lscm`` (default), ``arap`` or the thesis's ``unfold``.
+    snap_to_samples : bool
+        Move inner grid nodes to their nearest sample, as the thesis does.
+    boundary_matching : BoundaryMatching
+        ``shared`` boundary nodes (default) or the thesis's matching.
+    mesher : Mesher
+        ``auto`` (default: the best of every mesh below), ``grid`` or ``patches``.
+    weld_tolerance : float
+        Vertex weld distance relative to the bounding-box diagonal.
+    nodes : NodeMode
+        Spheres at the nodes (``sphere``, default) or ``none``.
+    node_scale : float
+        Smallest node-sphere radius over the largest strut radius at the node (at least 1.3 is used).
+    units : Units
+        Length unit written to STEP and 3MF: ``mm`` (default) or ``inch``.
+    templates : str or None
+        An extra folder of template ``.toml`` files.
+    max_cells : int
+        Refuse jobs estimated above this many cells.
+    stl_only : bool
+        Skip the B-rep: STL and 3MF only.
+    segments : int
+        Sides of each strut's polygon in the STL.
+    workers : int
+        Worker processes for the B-rep's boolean hubs.
+    fem : bool
+        Write the beam and cell models for CalculiX.
+    solve : bool
+        With ``fem``: run CalculiX and write the stiffness.
+    material : str
+        ``ti6al4v`` (default), ``316l``, ``alsi10mg``, ``in718``, ``pa12`` or ``resin``.
+    youngs_modulus, poisson : float or None
+        Young's modulus (MPa) and Poisson's ratio, instead of ``material``.
+    fem_support : FemSupport
+        Inner nodes ``clamped`` (default) or ``sliding`` in the compression test.
     """
 
     cell_size: float = 0.0

@@ -75,7 +75,9 @@ def _timed(report: dict, name: str):
             log.info("%s ...", name)
 
         def __exit__(self, *exc):
-            report.setdefault("timings_s", {})[name] = round(time.perf_counter() - self.t, 4)
+            dt = time.perf_counter() - self.t
+            report.setdefault("timings_s", {})[name] = round(dt, 4)
+            log.info("%s: %.2f s", name, dt)
 
     return _T()
 
@@ -541,12 +543,19 @@ def write_outputs(
         write_report(stage.tmp, res.report)
 
 
+def check_cell(cfg: Config) -> None:
+    """Load the unit cell before any work, so that a bad name or template file stops the run at once."""
+    get_template(cfg.cell, cfg.templates)
+
+
 def run(
     surface_input, cfg: Config, out_dir: str | os.PathLike | None, until: Stage = Stage.LATTICE, progress=None, figures: bool = True
 ) -> Result:
     """Run the pipeline up to ``until`` and write its files (and PNG figures) into ``out_dir`` (None: nothing written)."""
     until = Stage(until)
     cfg.validate()
+    if until is not Stage.MESH:
+        check_cell(cfg)
     stage = Staging(out_dir) if out_dir is not None else None
     res: Result | None = None
     try:

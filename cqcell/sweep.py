@@ -8,7 +8,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from .config import Config
-from .pipeline import Result, Staging, graph_stage, mesh_stage, prepare, solid_stage
+from .diagnostics import api_diagnostics, progress_bar
+from .pipeline import Result, Staging, check_cell, graph_stage, mesh_stage, prepare, solid_stage
 from .truss.diameter import assign_radii
 
 
@@ -21,12 +22,14 @@ def sweep(surface, cell_size: float, offset: float, diameters: Sequence[float], 
 
     Each result carries ``solid`` (unless ``stl_only``) and ``stl_mesh`` for its diameter.
     """
-    cfg = Config(cell_size=cell_size, offset=offset, **options)
-    yield from _sweep(surface, cfg, diameters, progress)
+    with api_diagnostics():
+        cfg = Config(cell_size=cell_size, offset=offset, **options)
+        yield from _sweep(surface, cfg, diameters, progress_bar(progress))
 
 
 def _sweep(surface, cfg: Config, diameters: Sequence[float], progress=None) -> Iterator[tuple[float, Result]]:
     cfg.validate()
+    check_cell(cfg)
     res = mesh_stage(prepare(surface, cfg), cfg, {})
     graph_stage(res, strut_diameter=max(diameters))  # checks the largest against the strut spacing
     for d in diameters:
