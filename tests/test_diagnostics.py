@@ -75,3 +75,16 @@ def test_help_documents_every_parameter():
     for f in fields(cqcell.Config):
         assert f.name in text, f.name
     assert "progress" in text and "CqcellWarning" in text
+
+
+def test_one_body_gives_a_solid_and_the_plugin_the_same_workplane():
+    import cadquery as cq
+
+    from cqcell.cad.editor import LatticeWorkplane
+
+    lat = cqcell.lattice(half_cylinder(radius=1, height=0.8), cell_size=0.4, offset=0.3, cell="bcc", strut_diameter=0.05)
+    assert isinstance(lat, LatticeWorkplane) and isinstance(lat.val(), cq.Solid) and lat.val().isValid()
+    plate = cq.Workplane().box(4, 3, 0.6)
+    on_top = plate.faces(">Z").cqcellLattice(cell_size=0.8, offset=0.3, cell="bcc", strut_diameter=0.08)
+    assert isinstance(on_top, LatticeWorkplane) and isinstance(on_top.val(), cq.Solid)
+    assert on_top.report["lattice"]["struts"] > 0 and on_top.graph is not None

@@ -43,8 +43,11 @@ class LatticeWorkplane(cq.Workplane):
 
 
 def make_workplane(result) -> LatticeWorkplane:
-    """Wrap a pipeline result: the solid when it was built, else nothing on the stack."""
-    objs = [cq.Shape.cast(result.solid.shape)] if result.solid is not None else []
+    """Wrap a pipeline result: one ``cq.Solid`` per body, as one Solid or a Compound of them; nothing without a B-rep."""
+    objs = []
+    if result.solid is not None:
+        solids = cq.Shape.cast(result.solid.shape).Solids()
+        objs = [solids[0] if len(solids) == 1 else cq.Compound.makeCompound(solids)]
     wp = LatticeWorkplane(obj=None)
     wp.objects = objs
     wp.pipeline = result
