@@ -28,9 +28,9 @@ import numpy as np
 from cqcell.config import BoundaryMatching, Flattening, OffsetMethod
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.quality import mesh_area, quad_skew_aspect, side_lengths
-from cqcell.offset.distance import closest_points
 from cqcell.offset.layers import offset_layers
 from cqcell.shapes import EXAMPLES
+from cqcell.surface.distance import closest_points
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 

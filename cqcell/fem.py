@@ -30,7 +30,7 @@ import numpy as np
 
 from .cells import Cells
 from .errors import InputError
-from .offset.distance import closest_points
+from .surface.distance import closest_points
 from .surface.topology import Surface
 from .truss.graph import LatticeGraph
 

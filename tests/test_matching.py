@@ -10,8 +10,8 @@ from cqcell.config import BoundaryMatching
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.matching import combine_counts, zip_cracks
 from cqcell.mesh.quality import conformity, mesh_area, newell_normals, quad_skew_aspect
-from cqcell.offset.distance import closest_points
 from cqcell.shapes import EXAMPLES
+from cqcell.surface.distance import closest_points
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 

@@ -10,9 +10,9 @@ from cqcell.config import OffsetMethod
 from cqcell.errors import OffsetError
 from cqcell.geometry import corner_jacobians
 from cqcell.mesh.build import build_surface_mesh
-from cqcell.offset.distance import closest_points
 from cqcell.offset.layers import flipped, offset_layers
 from cqcell.shapes import EXAMPLES, plane_concave
+from cqcell.surface.distance import closest_points
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 

@@ -11,9 +11,9 @@ from cqcell.geometry import corner_jacobians
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.quality import mesh_area
 from cqcell.mesh_out.stl import check_mesh, lattice_mesh
-from cqcell.offset.distance import closest_points
 from cqcell.offset.layers import offset_layers
 from cqcell.shapes import two_planes
+from cqcell.surface.distance import closest_points
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 from cqcell.truss.diameter import assign_radii

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..surface.distance import closest_points
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
-from .distance import closest_points
 
 
 def node_directions(surface: Surface, kind: np.ndarray, ref: np.ndarray) -> np.ndarray:

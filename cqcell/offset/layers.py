@@ -10,9 +10,9 @@ import numpy as np
 from ..config import OffsetMethod
 from ..errors import OffsetError
 from ..mesh.quality import corner_turns, newell_normals
+from ..surface.distance import closest_points
 from ..surface.sampling import Samples
 from ..surface.topology import Surface
-from .distance import closest_points
 from .fast import fast_offset, node_directions
 from .pointcloud import pointcloud_offset
 from .thinning import bad_elements, thin

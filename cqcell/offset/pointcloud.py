@@ -17,9 +17,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import OffsetError
+from ..surface.distance import closest_points
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
-from .distance import closest_points
 from .fast import node_directions
 
 

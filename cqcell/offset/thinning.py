@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import scaled_jacobians
+from ..surface.distance import closest_points
 from ..surface.topology import Surface
-from .distance import closest_points
 
 #: Smallest scaled Jacobian a thinned cell corner keeps (1 for a cube).
 MIN_SCALED_JACOBIAN = 0.05

@@ -9,7 +9,7 @@ from ..cells import Cells
 from ..geometry import scaled_jacobians
 from ..mesh.build import SurfaceMesh
 from ..mesh.quality import mesh_area, quad_skew_aspect, side_lengths, stats, triangulate_elements
-from ..offset.distance import closest_points
+from ..surface.distance import closest_points
 from ..surface.topology import Surface
 
 
