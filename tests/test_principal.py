@@ -79,13 +79,8 @@ def test_the_relaxation_squares_up_the_patches_without_moving_them_off_the_surfa
     from cqcell.config import Flattening
     from cqcell.mesh import build
 
-    relaxed = build._principal_mesh(dome, 0.11, Flattening.LSCM, True)
-    plain = build._relaxed
-    try:
-        build._relaxed = lambda surface, mesh, L: mesh
-        raw = build._principal_mesh(dome, 0.11, Flattening.LSCM, True)
-    finally:
-        build._relaxed = plain
+    raw = build._principal_mesh(dome, 0.11, Flattening.LSCM, True)
+    relaxed = build._relaxed(dome, raw, 0.11)
     assert np.array_equal(raw.quads, relaxed.quads)
     s0, a0 = quad_skew_aspect(raw.points[raw.quads])
     s1, a1 = quad_skew_aspect(relaxed.points[relaxed.quads])

@@ -109,8 +109,11 @@ def build_surface_mesh(
     mesher : Mesher
         ``grid``: every partition by grid squares and band triangles.
         ``patches``: four-sided partitions as structured patches on one
-        interval assignment (:mod:`cqcell.mesh.patches`), the others by grid.
-        ``auto``: both, keeping the better mesh (:func:`mesh_score`).
+        interval assignment (:mod:`cqcell.mesh.patches`), the others by
+        grid, on the normal and on the polycube-like partitions
+        (:mod:`cqcell.mesh.principal`), each relaxed on the surface; the
+        better of the two. ``auto``: those and the grid meshes, keeping the
+        best (:func:`mesh_score`).
 
     Returns
     -------
@@ -140,7 +143,7 @@ def build_surface_mesh(
         if not snap_to_samples:
             principal = _principal_mesh(surface, L, flattening, merge_pairs, parts)
             if principal is not None:
-                candidates.append(principal)
+                candidates.append(_relaxed(surface, principal, L))
     if mesher is not Mesher.PATCHES or not candidates:
         # Grid spacing matched to the boundary nodes is exact on developable partitions and can
         # stretch cells on doubly curved ones: build both and keep the better mesh.
@@ -212,10 +215,9 @@ def _principal_mesh(surface, L, flattening, merge_pairs, base: Partitions | None
     if mesh is None:
         return None
     kind, ref = cut.lift(mesh.kind, mesh.ref)
-    lifted = dataclasses.replace(
+    return dataclasses.replace(
         mesh, kind=kind.astype(mesh.kind.dtype), ref=ref, partitions=cut.partitions_on_input(parts, len(surface.faces))
     )
-    return _relaxed(surface, lifted, L)
 
 
 def without_elements(mesh: SurfaceMesh, drop: np.ndarray) -> SurfaceMesh:

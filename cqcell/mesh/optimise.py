@@ -23,41 +23,40 @@ SINE_FLOOR = 0.72
 BARRIER = 50.0
 
 
-def _energy(x: np.ndarray, quads: np.ndarray, free: np.ndarray, fixed_uv: np.ndarray, L: float, weight: float, sign: float = 1.0):
-    uv = fixed_uv.copy()
-    uv[free] = x.reshape(-1, 2)
-    grad = np.zeros_like(uv)
+def corner_energy(x: np.ndarray, quads: np.ndarray, normals: np.ndarray, L: float, weight: float) -> tuple[float, np.ndarray]:
+    """The energy of quads over nodes ``x`` (n, 3) and its gradient (n, 3).
+
+    ``normals`` (n, 3) is the unit normal at each node: the barrier's sine is
+    cross(u, v) . n / (|u| |v|), positive at a corner of a counter-clockwise
+    quad. A flat mesh has ``x[:, 2] = 0`` and normals (0, 0, +-1).
+    """
     total = 0.0
+    at, push = [], []  # gradient contributions: node indices and (k, 3) vectors, summed once at the end
     for k in range(4):
-        p, q, r = quads[:, k], quads[:, (k + 1) % 4], quads[:, (k - 1) % 4]
-        u, v = uv[q] - uv[p], uv[r] - uv[p]
-        nu, nv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
-        inv = 1.0 / np.maximum(nu * nv, 1e-300)
+        p, a, b = quads[:, k], quads[:, (k + 1) % 4], quads[:, (k - 1) % 4]
+        u, v = x[a] - x[p], x[b] - x[p]
+        nu, nv = np.maximum(np.linalg.norm(u, axis=1), 1e-12 * L), np.maximum(np.linalg.norm(v, axis=1), 1e-12 * L)
+        inv = 1.0 / (nu * nv)
         c = np.einsum("ij,ij->i", u, v) * inv
         total += float(np.sum(c * c))
-        du = 2 * c[:, None] * (v * inv[:, None] - c[:, None] * u / np.maximum(nu * nu, 1e-300)[:, None])
-        dv = 2 * c[:, None] * (u * inv[:, None] - c[:, None] * v / np.maximum(nv * nv, 1e-300)[:, None])
-        # Barrier on the corner's signed sine, cross(u, v) / (|u| |v|).
-        sn = sign * (u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]) * inv
-        short = np.maximum(SINE_FLOOR - sn, 0.0)
+        du = 2 * c[:, None] * (v * inv[:, None] - (c / nu**2)[:, None] * u)
+        dv = 2 * c[:, None] * (u * inv[:, None] - (c / nv**2)[:, None] * v)
+        n = normals[p]
+        s = np.einsum("ij,ij->i", np.cross(u, v), n) * inv
+        short = np.maximum(SINE_FLOOR - s, 0.0)
         total += BARRIER * float(np.sum(short * short))
-        ds = -2 * BARRIER * short * sign  # dE / d(cross * inv), per corner
-        perp_v = np.stack([v[:, 1], -v[:, 0]], axis=1)
-        perp_u = np.stack([-u[:, 1], u[:, 0]], axis=1)
-        su = sign * sn
-        du += ds[:, None] * (perp_v * inv[:, None] - su[:, None] * u / np.maximum(nu * nu, 1e-300)[:, None])
-        dv += ds[:, None] * (perp_u * inv[:, None] - su[:, None] * v / np.maximum(nv * nv, 1e-300)[:, None])
-        np.add.at(grad, q, du)
-        np.add.at(grad, r, dv)
-        np.add.at(grad, p, -du - dv)
+        ds = -2 * BARRIER * short
+        du += ds[:, None] * (np.cross(v, n) * inv[:, None] - (s / nu**2)[:, None] * u)
+        dv += ds[:, None] * (np.cross(n, u) * inv[:, None] - (s / nv**2)[:, None] * v)
         # Each side once: the side from corner k to corner k + 1.
-        length = np.maximum(nu, 1e-300)
-        e = length / L - 1.0
+        e = nu / L - 1.0
         total += weight * float(np.sum(e * e))
-        dl = (2 * weight * e / L / length)[:, None] * u
-        np.add.at(grad, q, dl)
-        np.add.at(grad, p, -dl)
-    return total, grad[free].ravel()
+        du += (2 * weight * e / (L * nu))[:, None] * u
+        at += [a, b, p]
+        push += [du, dv, -du - dv]
+    idx, vec = np.concatenate(at), np.vstack(push)
+    grad = np.stack([np.bincount(idx, weights=vec[:, j], minlength=len(x)) for j in range(3)], axis=1)
+    return total, grad
 
 
 def optimise_quads(
@@ -86,14 +85,16 @@ def optimise_quads(
     if not free.any() or len(quads) == 0:
         return uv
     sign = np.sign(np.sum(polygon_areas(uv, quads)))
-    res = minimize(
-        _energy,
-        uv[free].ravel(),
-        args=(quads, free, uv, float(cell_size), float(weight), float(sign)),
-        jac=True,
-        method="L-BFGS-B",
-        options={"maxiter": iterations},
-    )
+    x0 = np.c_[uv, np.zeros(len(uv))]
+    normals = np.tile([0.0, 0.0, sign], (len(uv), 1))
+
+    def energy(y: np.ndarray) -> tuple[float, np.ndarray]:
+        x = x0.copy()
+        x[free, :2] = y.reshape(-1, 2)
+        total, grad = corner_energy(x, quads, normals, float(cell_size), float(weight))
+        return total, grad[free, :2].ravel()
+
+    res = minimize(energy, uv[free].ravel(), jac=True, method="L-BFGS-B", options={"maxiter": iterations})
     out = uv.copy()
     out[free] = res.x.reshape(-1, 2)
 

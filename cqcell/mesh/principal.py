@@ -91,13 +91,15 @@ class Cut:
             m = (k1 == SampleKind.EDGE) & (k2 == SampleKind.VERTEX)
             on = m & ((ends[np.where(m, r1, 0), 0] == r2) | (ends[np.where(m, r1, 0), 1] == r2))
             out_k[on], out_r[on] = int(SampleKind.EDGE), r1[on]
-        vv = (ka == SampleKind.VERTEX) & (kb == SampleKind.VERTEX)
-        if vv.any():
-            lookup = {tuple(e): i for i, e in enumerate(ends.tolist())}
-            for i in np.flatnonzero(vv):
-                key = (min(ra[i], rb[i]), max(ra[i], rb[i]))
-                if key in lookup:
-                    out_k[i], out_r[i] = int(SampleKind.EDGE), lookup[key]
+        vv = np.flatnonzero((ka == SampleKind.VERTEX) & (kb == SampleKind.VERTEX))
+        if len(vv):
+            # Input edges are sorted pairs (smaller index first), so their keys are sorted too.
+            base = int(ends.max()) + 1
+            keys = ends[:, 0] * base + ends[:, 1]
+            want = np.minimum(ra[vv], rb[vv]) * base + np.maximum(ra[vv], rb[vv])
+            at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+            hit = keys[at] == want
+            out_k[vv[hit]], out_r[vv[hit]] = int(SampleKind.EDGE), at[hit]
         return out_k, out_r
 
     def partitions_on_input(self, parts: Partitions, n_faces: int) -> Partitions:
@@ -165,19 +167,15 @@ def _clip(poly: list, h_index: int, label: int) -> list:
     return out
 
 
-def cut_by_directions(surface: Surface, directions: np.ndarray = DIRECTIONS, weights: np.ndarray | None = None) -> Cut:
+def cut_by_directions(surface: Surface, directions: np.ndarray = DIRECTIONS) -> Cut:
     """Clip every face where the nearest of ``directions`` (d, 3) changes.
-
-    ``weights`` (d,) scale each direction's score: a weight above the others'
-    grows that direction's regions.
 
     Returns
     -------
     Cut
     """
     faces, verts = surface.faces, surface.vertices
-    w = np.ones(len(directions)) if weights is None else np.asarray(weights, dtype=float)
-    corner_scores = np.round((sector_normals(surface) @ directions.T) * w, 9)  # (f, 3, d)
+    corner_scores = np.round(sector_normals(surface) @ directions.T, 9)  # (f, 3, d)
     best = np.argmax(corner_scores, axis=2)  # (f, 3)
     peak = corner_scores.max(axis=2)
     # A face is whole when one direction is best at all three corners (scores are linear over the face).
@@ -250,10 +248,11 @@ def cut_by_directions(surface: Surface, directions: np.ndarray = DIRECTIONS, wei
     for f in np.flatnonzero(touched).tolist():
         keyed.append((f, int(best[f, 0]), [("v", int(v)) for v in faces[f]]))
 
-    points: dict = {}
-    pos: list[np.ndarray] = []
-    kinds: list[int] = []
-    refs: list[int] = []
+    # Every input vertex stays, with its own index.
+    points: dict = {("v", v): v for v in range(len(verts))}
+    pos: list[np.ndarray] = list(verts)
+    kinds: list[int] = [int(SampleKind.VERTEX)] * len(verts)
+    refs: list[int] = list(range(len(verts)))
 
     def point_id(k, f: int, w: np.ndarray | None = None) -> int:
         if k in points:
@@ -273,9 +272,6 @@ def cut_by_directions(surface: Surface, directions: np.ndarray = DIRECTIONS, wei
             kinds.append(int(SampleKind.FACE))
             refs.append(f)
         return points[k]
-
-    for v in range(len(verts)):
-        point_id(("v", v), -1)
 
     def side_points(f: int, k0, k1) -> list:
         """Cut points strictly between consecutive polygon points k0 and k1 that lie on one side of face f."""
@@ -343,9 +339,9 @@ def cut_by_directions(surface: Surface, directions: np.ndarray = DIRECTIONS, wei
     return Cut(cut_surface, labels, parent, np.asarray(kinds), np.asarray(refs, dtype=np.int64), edges)
 
 
-def principal_partition(surface: Surface, cell_size: float, weights: np.ndarray | None = None) -> tuple[Cut, Partitions]:
+def principal_partition(surface: Surface, cell_size: float) -> tuple[Cut, Partitions]:
     """The cut surface and its partitions: connected regions of one direction, split into disks."""
-    cut = cut_by_directions(surface, weights=weights)
+    cut = cut_by_directions(surface)
     labels = _components(cut.surface, cut.labels)
     labels = _split_until_disks(cut.surface, labels)
     labels = _relabel(labels)

@@ -13,49 +13,25 @@ input edge or vertex is then recorded on the face it lies on.
 
 from __future__ import annotations
 
-import igl
 import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
+from ..surface.distance import closest_points
 from ..surface.sampling import SampleKind
 from ..surface.topology import Surface
-from .optimise import BARRIER, SINE_FLOOR
+from .optimise import corner_energy
 from .quality import newell_normals
 
 CREASE = np.radians(40.0)
 """Nodes on an input edge sharper than this slide along it and never leave it."""
 
 
-def _energy(y, x0, basis, slot, quads, normals, L, weight):
+def _energy(y, x0, basis, slot, quads, normals, weight):
+    """:func:`corner_energy` of the nodes moved by ``y`` in their own coordinates, and its gradient there."""
     x = x0 + np.einsum("nij,nj->ni", basis, _dofs(y, slot))
-    total = 0.0
-    at, push = [], []  # gradient contributions: node indices and (k, 3) vectors, summed once at the end
-    for k in range(4):
-        p, a, b = quads[:, k], quads[:, (k + 1) % 4], quads[:, (k - 1) % 4]
-        u, v = x[a] - x[p], x[b] - x[p]
-        nu, nv = np.maximum(np.linalg.norm(u, axis=1), 1e-12), np.maximum(np.linalg.norm(v, axis=1), 1e-12)  # in units of L
-        inv = 1.0 / (nu * nv)
-        c = np.einsum("ij,ij->i", u, v) * inv
-        total += float(np.sum(c * c))
-        du = 2 * c[:, None] * (v * inv[:, None] - (c / nu**2)[:, None] * u)
-        dv = 2 * c[:, None] * (u * inv[:, None] - (c / nv**2)[:, None] * v)
-        n = normals[p]
-        s = np.einsum("ij,ij->i", np.cross(u, v), n) * inv
-        short = np.maximum(SINE_FLOOR - s, 0.0)
-        total += BARRIER * float(np.sum(short * short))
-        ds = -2 * BARRIER * short
-        du += ds[:, None] * (np.cross(v, n) * inv[:, None] - (s / nu**2)[:, None] * u)
-        dv += ds[:, None] * (np.cross(n, u) * inv[:, None] - (s / nv**2)[:, None] * v)
-        e = nu / L - 1.0
-        total += weight * float(np.sum(e * e))
-        du += (2 * weight * e / (L * nu))[:, None] * u
-        at += [a, b, p]
-        push += [du, dv, -du - dv]
-    idx, vec = np.concatenate(at), np.vstack(push)
-    grad = np.stack([np.bincount(idx, weights=vec[:, j], minlength=len(x)) for j in range(3)], axis=1)
-    g = np.einsum("nij,ni->nj", basis, grad)  # (n, 2): gradient in each node's own coordinates
-    return total, _pack(g, slot)
+    total, grad = corner_energy(x, quads, normals, 1.0, weight)
+    return total, _pack(np.einsum("nij,ni->nj", basis, grad), slot)
 
 
 def _dofs(y: np.ndarray, slot: np.ndarray) -> np.ndarray:
@@ -100,7 +76,6 @@ def relax_on_surface(
     cell_size: float,
     weight: float = 0.5,
     iterations: int = 100,
-    rounds: int = 1,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Move the mesh nodes to square the quads up, keeping them on ``surface``.
 
@@ -121,26 +96,17 @@ def relax_on_surface(
     cell_size : float
     weight : float
         Of the side-length term against the angle term.
-    rounds : int
-        Optimisations, each in the tangent planes where the last one left
-        the nodes. On the thesis hemisphere a second round, or more than
-        100 iterations, changes the mean skew by under 0.05 degrees.
+    iterations : int
+        L-BFGS iterations. In the tangent planes of the start: on the thesis
+        hemisphere more iterations, or a second round from where the first
+        left the nodes, change the mean skew by under 0.05 degrees.
 
     Returns
     -------
     points, kind, ref
-        The moved nodes and what they now lie on.
+        The moved nodes and what they now lie on; the input itself when nothing may move
+        or a quad would turn over.
     """
-    for _ in range(rounds):
-        moved = _relax_once(surface, points, kind, ref, quads, tris, on_surface_edge, fixed, cell_size, weight, iterations)
-        if moved[0] is points:
-            break
-        points, kind, ref = moved
-    return points, kind, ref
-
-
-def _relax_once(surface, points, kind, ref, quads, tris, on_surface_edge, fixed, cell_size, weight, iterations):
-    """One optimisation in the current tangent planes, projected back; the input itself when nothing moves."""
     n = len(points)
     edges = surface.edges
     sharp = (surface.dihedral > CREASE) | surface.boundary_edges
@@ -179,7 +145,7 @@ def _relax_once(surface, points, kind, ref, quads, tris, on_surface_edge, fixed,
     # In units of L, so that the optimiser's tolerances do not depend on the model's units.
     scale = float(cell_size)
     res = minimize(
-        lambda y: _energy(y, points / scale, basis, slot, quads, normals, 1.0, float(weight)),
+        lambda y: _energy(y, points / scale, basis, slot, quads, normals, float(weight)),
         np.zeros(int(m.sum())),
         jac=True,
         method="L-BFGS-B",
@@ -188,7 +154,7 @@ def _relax_once(surface, points, kind, ref, quads, tris, on_surface_edge, fixed,
     moved = points + scale * np.einsum("nij,nj->ni", basis, _dofs(res.x, slot))
     out_p, out_k, out_r = points.copy(), kind.copy(), ref.copy()
     if free2.any():
-        _, face, closest = igl.point_mesh_squared_distance(np.ascontiguousarray(moved[free2]), surface.vertices, surface.faces)
+        _, face, closest = closest_points(surface, moved[free2])
         out_p[free2], out_k[free2], out_r[free2] = closest, int(SampleKind.FACE), face
     if line.any():
         lines = np.flatnonzero(sharp)
