@@ -111,9 +111,12 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     ``alternative`` -1 keeps poles and seams away from the struts, -2 runs
     each seam through material in one piece (:func:`material_seam_frame`,
     for merged hubs), and k >= 0 puts each sphere's pole in its k-th best
-    strut hole.
+    strut hole. None when that alternative does not exist for this hub.
     """
+    if alternative == -2 and len(spheres) < 2:
+        return None  # a lone sphere's holes are all strut holes, which the other frames see
     parts = []
+    turned = 0  # spheres a material seam frame was found for
     for i, (c, r) in enumerate(spheres):
         # A strut that starts at this sphere's centre (one whole inside the hub) points to its far end.
         dirs = np.array([m - c if np.linalg.norm(m - c) > 1e-12 * r else e - c for m, e, _, _ in stubs]).reshape(-1, 3)
@@ -122,8 +125,9 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
         if not len(dirs):
             frame = None
         elif alternative == -2:
-            others = spheres[:i] + spheres[i + 1 :]
-            frame = material_seam_frame(c, r, others, stubs) or sphere_frame(dirs)
+            frame = material_seam_frame(c, r, spheres[:i] + spheres[i + 1 :], stubs)
+            turned += frame is not None
+            frame = frame or sphere_frame(dirs)
         elif alternative < 0:
             frame = sphere_frame(dirs)
         else:
@@ -132,6 +136,8 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
                 return None
             frame = frames[alternative]
         parts.append(node_solid(c, r, frame))
+    if alternative == -2 and not turned:
+        return None  # the same parts as alternative -1
     return parts + [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
 
 
@@ -160,10 +166,10 @@ def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     then each so that a pole lies inside a strut hole (up to three ways).
     """
     fallback = None
-    for alternative in ((-1, -2, 0, 1, 2) if len(spheres) > 1 else (-1, 0, 1, 2)) if spheres else (-1,):
+    for alternative in (-1, -2, 0, 1, 2) if spheres else (-1,):
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
-            break
+            continue
         for fz in (0.0, fuzzy):
             hub = _fused_hub(parts, fz)
             if hub is None:

@@ -115,6 +115,14 @@ def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) ->
     return filled, info | {"check": again, "cavities_filled": check.cavities, "largest_cavity": largest}
 
 
+def _shells(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The shell (connected piece) of each face (f,) int, and each face's signed volume term (f,) float."""
+    a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
+    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(v), len(v))), directed=False)
+    p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
+    return label[f[:, 0]], np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
+
+
 def without_cavity_shells(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, float]:
     """The mesh without the shells wound inwards (negative volume), and the largest extent among them.
 
@@ -122,11 +130,7 @@ def without_cavity_shells(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, float
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
-    a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
-    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(v), len(v))), directed=False)
-    p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
-    signed = np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
-    shell = label[f[:, 0]]
+    shell, signed = _shells(v, f)
     inward = np.bincount(shell, weights=signed, minlength=len(v)) < 0
     drop = inward[shell]
     largest = 0.0
@@ -345,15 +349,11 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     overused = int(np.count_nonzero(counts > 2))
     watertight = open_edges == 0 and overused == 0 and len(f) > 0
     winding = bool((_run_lengths(a * nv + b) == 1).all())
-    used = np.bincount(f.ravel(), minlength=nv) > 0
-    g = coo_matrix((np.ones(len(a)), (a, b)), shape=(nv, nv))
-    _, label = connected_components(g, directed=False)
-    p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
-    signed = np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
+    shell, signed = _shells(v, f)
     vol = float(signed.sum())
     # A shell wound inwards (negative volume) bounds a void enclosed by the solid: a cavity, not a body.
-    shell_volume = np.bincount(label[f[:, 0]], weights=signed, minlength=nv)
-    shells = np.flatnonzero(np.bincount(label[used], minlength=nv))
+    shell_volume = np.bincount(shell, weights=signed, minlength=nv)
+    shells = np.flatnonzero(np.bincount(shell, minlength=nv))
     bodies = int(np.count_nonzero(shell_volume[shells] > 0))
     cavities = int(len(shells) - bodies)
     v32 = np.asarray(v, dtype=np.float32).astype(np.float64)
