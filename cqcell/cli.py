@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import BoundaryMatching, Config, Flattening, Mesher, NodeMode, OffsetMethod, Side, Units, load_toml
+from .config import BoundaryMatching, Config, Core, Flattening, Mesher, NodeMode, OffsetMethod, Side, Units, load_toml
 from .diagnostics import progress_bar
 from .errors import CqcellError, InputError
 
@@ -116,6 +116,14 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         lt.add_argument("--target-density", type=float, metavar="RHO", help="solve for the diameter giving this relative density (0-1)")
     lt.add_argument("--nodes", choices=[e.value for e in NodeMode], help="spheres at nodes (default sphere) or none")
     lt.add_argument("--node-scale", type=float, metavar="K", help="smallest node sphere radius over the largest strut radius (default 1.3)")
+    sk = p.add_argument_group("skins")
+    sk.add_argument("--skin", type=float, metavar="T", help="solid skin T thick on the surface side; a closed part's own outer skin")
+    sk.add_argument("--inner-skin", type=float, metavar="T", help="skin on the far side of the layer (a sandwich panel)")
+    sk.add_argument("--core", choices=[e.value for e in Core], help="closed part with --skin: keep the inside solid (default) or hollow")
+    sk.add_argument(
+        "--drain-holes", type=float, metavar="D", help="closed part with --skin: drill holes of diameter D at the lowest points"
+    )
+    sk.add_argument("--drain-count", type=int, metavar="N", help="how many drain holes (default 2)")
     out = p.add_argument_group("output")
     out.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files appear only when the run succeeds)")
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
@@ -202,6 +210,11 @@ _FLAG_TO_FIELD = {
     "youngs_modulus": "youngs_modulus",
     "poisson": "poisson",
     "fem_support": "fem_support",
+    "skin": "skin",
+    "inner_skin": "inner_skin",
+    "core": "core",
+    "drain_holes": "drain_holes",
+    "drain_count": "drain_count",
 }
 
 

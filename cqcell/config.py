@@ -64,6 +64,13 @@ class Side(enum.StrEnum):
     OUT = "out"
 
 
+class Core(enum.StrEnum):
+    """What a lightened closed part keeps beyond its layer."""
+
+    SOLID = "solid"  # the inside stays material
+    HOLLOW = "hollow"  # an inner skin, and empty behind it
+
+
 class Units(enum.StrEnum):
     MM = "mm"
     INCH = "inch"
@@ -147,6 +154,20 @@ class Config:
         Young's modulus (MPa) and Poisson's ratio, instead of ``material``.
     fem_support : FemSupport
         Inner nodes ``clamped`` (default) or ``sliding`` in the compression test.
+    skin : float or None
+        Thickness of a solid skin on the surface side of the layer; on a
+        closed part, the part's own outer skin, with the layer inside it.
+    inner_skin : float or None
+        Thickness of a skin on the far side of the layer (a sandwich panel);
+        on a closed part with ``core`` hollow it defaults to ``skin``.
+    core : Core or None
+        Closed parts with a skin: ``solid`` (default) keeps the inside
+        material, ``hollow`` leaves it empty behind an inner skin.
+    drain_holes : float or None
+        Diameter of the holes drilled along -Z from the lowest points of the
+        enclosed spaces of a closed part with a skin, through every skin.
+    drain_count : int
+        How many drain holes.
     """
 
     cell_size: float = 0.0
@@ -184,10 +205,17 @@ class Config:
     youngs_modulus: float | None = None
     poisson: float | None = None
     fem_support: FemSupport = FemSupport.CLAMPED
+    skin: float | None = None
+    inner_skin: float | None = None
+    core: Core | None = None
+    drain_holes: float | None = None
+    drain_count: int = 2
 
     def __post_init__(self) -> None:
         for name, enum_type in _ENUM_FIELDS.items():
             value = getattr(self, name)
+            if value is None:
+                continue
             try:
                 object.__setattr__(self, name, enum_type(value))
             except ValueError:
@@ -224,6 +252,14 @@ class Config:
             raise InputError("--segments must be at least 6")
         if self.workers < 1:
             raise InputError("--workers must be at least 1")
+        for name in ("skin", "inner_skin", "drain_holes"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise InputError(f"--{name.replace('_', '-')} must be positive (got {value:g}); leave it out for none")
+        if not (isinstance(self.drain_count, int) and self.drain_count >= 1):
+            raise InputError(f"--drain-count must be a whole number of at least 1 (got {self.drain_count})")
+        if self.drain_holes is not None and not self.skin:
+            raise InputError("--drain-holes opens the spaces inside a skin: give --skin too")
 
     def increment(self, extent: float) -> float:
         """The sampling increment for a surface whose largest bounding-box extent is ``extent``."""
@@ -246,6 +282,7 @@ _ENUM_FIELDS: dict[str, type[enum.Enum]] = {
     "fem_support": FemSupport,
     "units": Units,
     "side": Side,
+    "core": Core,
 }
 
 

@@ -90,6 +90,29 @@ class LatticeGraph:
     def degree(self) -> np.ndarray:
         return np.bincount(self.struts.ravel(), minlength=len(self.nodes))
 
+    def keeping(self, keep: np.ndarray) -> LatticeGraph:
+        """The graph with only the struts where ``keep`` (m,) bool is true, and the nodes they use."""
+        struts = self.struts[keep]
+        used = np.unique(struts)
+        remap = np.full(len(self.nodes), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        new_index = np.full(len(self.struts), -1, dtype=np.int64)
+        new_index[keep] = np.arange(int(np.count_nonzero(keep)))
+        owners = self.owners[keep[self.owners[:, 0]]] if len(self.owners) else self.owners
+        owners = np.column_stack([new_index[owners[:, 0]], owners[:, 1]]) if len(owners) else owners
+        return LatticeGraph(
+            nodes=self.nodes[used],
+            struts=remap[struts],
+            relative_radii=self.relative_radii[keep],
+            height=self.height[used],
+            on_boundary=self.on_boundary[used],
+            layer=self.layer[keep],
+            dropped_zero_length=self.dropped_zero_length,
+            owners=owners,
+            radii=self.radii[keep] if len(self.radii) else self.radii,
+            radii_ends=self.radii_ends[keep] if len(self.radii_ends) else self.radii_ends,
+        )
+
     def elements_of(self, struts: np.ndarray) -> np.ndarray:
         """(e,) int: the surface elements whose cells hold any of ``struts`` (k,) int."""
         hit = np.isin(self.owners[:, 0], struts)
