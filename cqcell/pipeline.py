@@ -28,6 +28,7 @@ from .mesh_out import files
 from .offset.layers import OffsetLayers, offset_layers
 from .offset.thinning import MIN_SCALE
 from .report.stats import cell_statistics, mesh_statistics, offset_statistics, thinning_statistics
+from .skin import SkinPlan, cell_levels
 from .surface.repair import RepairReport
 from .surface.sampling import Samples, estimate_sample_count, sample
 from .surface.topology import Surface
@@ -66,6 +67,7 @@ class Result:
     report: dict = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
     prepared: Prepared | None = None
+    skins: SkinPlan | None = None
 
 
 def _timed(report: dict, name: str):
@@ -219,8 +221,11 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
             100 * MIN_SCALE,
         )
         mesh = without_elements(mesh, offsets.bad_elements)
+    from .sandwich import skin_plan
+
+    skins = skin_plan(cfg, all(b.closed for b in prepared.bodies))
     with _timed(report, "cells"):
-        cells = _cells(mesh, offsets)
+        cells = _cells(mesh, offsets, skins, cfg.offset)
     report["offset"] = offset_statistics(surface, mesh.points, offsets.layers, cfg.offset)
     report["offset"].update(method=offsets.method.value, seconds=offsets.seconds)
     report["offset"]["thinning"] = thinning_statistics(offsets, mesh, cfg.offset * cfg.layers)
@@ -231,12 +236,22 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
         raise CadError(
             f"cell check failed: {report['cells']['non_positive_jacobians']} cell(s) have a non-positive Jacobian after thinning"
         )
-    return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared)
+    return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared, skins=skins)
 
 
-def _cells(mesh, offsets):
+def _cells(mesh, offsets, skins: SkinPlan, offset: float):
     # Bodies are wound towards their layer's side, so cells always grow along the normals.
-    return build_cells(mesh.points, offsets.layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, 1)
+    base, layers = cell_levels(mesh.points, offsets.layers, offset, skins) if skins.any else (mesh.points, offsets.layers)
+    return build_cells(base, layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, 1)
+
+
+def _graph(res: Result, template: Template) -> LatticeGraph:
+    """The lattice graph of the run's cells, less the struts that lie in a skin."""
+    from .sandwich import without_skin_struts
+
+    cfg = res.config
+    g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
+    return without_skin_struts(g, res.skins) if res.skins is not None and res.skins.any else g
 
 
 def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None) -> None:
@@ -245,7 +260,7 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     report = res.report
     template = get_template(cfg.cell, cfg.templates)
     with _timed(report, "graph"):
-        g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
+        g = _graph(res, template)
     grading = grading if grading is not None else cfg.strut_grading
     given = strut_diameter if strut_diameter is not None else cfg.strut_diameter
     left_out = 0
@@ -282,6 +297,11 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
             f"a strut diameter of {dmax:.4g} fuses neighbouring struts into a blob (the closest struts that share no "
             f"node are {spacing:.4g} apart, near {at}); {advice}"
         )
+    moved = 0
+    if res.skins is not None and res.skins.any:
+        from .sandwich import embed
+
+        moved = embed(res.surface, g, cfg, res.skins)
     rep = check_graph(g)
     est = strut_volume(g)
     report["lattice"] = {
@@ -297,6 +317,7 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         "cell_volume": vol_cells,
         "strut_volume_estimate": est,
         "relative_density_estimate": est / vol_cells,
+        "nodes_moved_into_skins": moved,
     }
     n_bodies = len(res.prepared.bodies) if res.prepared is not None else 1
     if rep.components > n_bodies:
@@ -324,9 +345,9 @@ def _without_cells(res: Result, template, elements: np.ndarray, kept: float) -> 
         kept,
     )
     res.mesh = without_elements(res.mesh, elements)
-    res.cells = _cells(res.mesh, res.offsets)
+    res.cells = _cells(res.mesh, res.offsets, res.skins, cfg.offset)
     res.report["cells"] = cell_statistics(res.cells)
-    return build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
+    return _graph(res, template)
 
 
 def hub_layout_of(res: Result):
@@ -348,7 +369,17 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     _guard_memory(len(g.struts), cfg.stl_only, report)
     layout = hub_layout_of(res)
     # One solid and one shell per connected piece; spheres that touch join pieces the graph keeps apart.
-    pieces = lattice_pieces(len(g.nodes), g.struts, layout.labels)
+    pieces = lattice_n = lattice_pieces(len(g.nodes), g.struts, layout.labels)
+    skinned = seams = None
+    if res.skins is not None and res.skins.any:
+        from .sandwich import prepare as prepare_skins
+
+        with _timed(report, "skins"):
+            skinned = prepare_skins(res)
+        pieces = skinned.bodies  # the skins join every piece of a body's lattice
+        from .sandwich import seam_directions
+
+        seams = seam_directions(res.surface, g, res.skins)
     report["lattice"]["pieces"] = pieces
     with_nodes = cfg.nodes is NodeMode.SPHERE
     if not cfg.stl_only:
@@ -360,7 +391,12 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
             res.pending_step_check = start_checker()
 
         with _timed(report, "brep"):
-            fused = fuse_lattice(g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, cfg.workers, progress, layout, bodies=pieces)
+            fused = fuse_lattice(
+                g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, cfg.workers, progress, layout, bodies=lattice_n, seams=seams
+            )
+        if skinned is not None:
+            with _timed(report, "brep_skins"):
+                fused = skinned.brep(fused)
         res.solid = fused
         report["brep"] = {
             "volume": fused.volume,
@@ -381,8 +417,16 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     from .mesh_out.stl import lattice_mesh
 
     with _timed(report, "stl"):
-        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, pieces)
+        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n)
     check = how.pop("check")
+    if skinned is not None:
+        from .mesh_out.stl import check_mesh
+
+        lattice_volume = check.volume
+        with _timed(report, "stl_skins"):
+            mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
+        check = check_mesh(mesh, pieces)
+        report["skins"] = skinned.report(lattice_volume, check.volume, cfg.material, cfg.units.value)
     if how.get("cavities_filled"):
         log.warning(
             "filled %d void(s) of up to %.3g across that the lattice enclosed, where struts and node spheres close around "

@@ -51,7 +51,23 @@ def _dir(v) -> gp_Dir:
     return gp_Dir(float(v[0]), float(v[1]), float(v[2]))
 
 
-def sphere_frames(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, clean: np.ndarray) -> dict[int, tuple]:
+def hidden_seam_frames(seam: np.ndarray, count: int = 12) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Frames whose seam faces ``seam`` (3,) and whose poles lie across it, turned in ``count`` steps about it.
+
+    A node sphere whose far side lies inside solid material (a skin) keeps
+    its seam and poles there, so the face left after the boolean has no
+    seam, and no seam cut into pieces, to read back wrong from STEP.
+    """
+    x = np.asarray(seam, float) / np.linalg.norm(seam)
+    a = np.cross(x, [1.0, 0.0, 0.0] if abs(x[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(x, a)
+    return [(np.cos(k * np.pi / count) * a + np.sin(k * np.pi / count) * b, x) for k in range(count)]
+
+
+def sphere_frames(
+    struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, clean: np.ndarray, prefer: dict[int, list] | None = None
+) -> dict[int, tuple]:
     """Seam and pole frame of each ``clean`` node whose holes that frame keeps off the seam and poles.
 
     Parameters
@@ -62,6 +78,8 @@ def sphere_frames(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndar
     t, rho : (m, 2) float
         End circles (:func:`cqcell.truss.hubs.end_rings`).
     clean : (n,) bool
+    prefer : dict or None
+        Node -> frames to try first (:func:`hidden_seam_frames`).
 
     Returns
     -------
@@ -72,9 +90,10 @@ def sphere_frames(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndar
     frames = {}
     for v, dirs, alpha in holes_by_node(struts, u, t, rho):
         if clean[v]:
-            frame = sphere_frame(dirs)
-            if (seam_clearance(dirs, *frame) > alpha + _SEAM_MARGIN).all():
-                frames[v] = frame
+            for frame in [*(prefer or {}).get(v, []), sphere_frame(dirs)]:
+                if (seam_clearance(dirs, *frame) > alpha + _SEAM_MARGIN).all():
+                    frames[v] = frame
+                    break
     return frames
 
 

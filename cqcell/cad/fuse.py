@@ -47,9 +47,20 @@ from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
-from .direct import direct_solids, sphere_frames
+from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import material_seam_frame, reads_back, seam_broken
-from .solids import compound, count, is_valid, node_solid, pole_on_strut_frames, sphere_frame, strut_solid, volume, without_cavities
+from .solids import (
+    compound,
+    count,
+    is_valid,
+    node_solid,
+    pole_on_strut_frames,
+    seam_clearance,
+    sphere_frame,
+    strut_solid,
+    volume,
+    without_cavities,
+)
 
 log = logging.getLogger(__name__)
 
@@ -117,6 +128,8 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
         return None  # a lone sphere's holes are all strut holes, which the other frames see
     parts = []
     turned = 0  # spheres a material seam frame was found for
+    hints = [sp[2] if len(sp) > 2 else None for sp in spheres]
+    spheres = [(sp[0], sp[1]) for sp in spheres]
     for i, (c, r) in enumerate(spheres):
         # A strut that starts at this sphere's centre (one whole inside the hub) points to its far end.
         dirs = np.array([m - c if np.linalg.norm(m - c) > 1e-12 * r else e - c for m, e, _, _ in stubs]).reshape(-1, 3)
@@ -128,6 +141,9 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
             frame = material_seam_frame(c, r, spheres[:i] + spheres[i + 1 :], stubs)
             turned += frame is not None
             frame = frame or sphere_frame(dirs)
+        elif alternative < 0 and hints[i] is not None:
+            # Seam and poles inside the skin that hides this sphere's far side.
+            frame = max(hidden_seam_frames(hints[i]), key=lambda f: float(seam_clearance(dirs, *f).min()))
         elif alternative < 0:
             frame = sphere_frame(dirs)
         else:
@@ -223,6 +239,7 @@ def fuse_lattice(
     layout: HubLayout | None = None,
     direct: bool = True,
     bodies: int = 1,
+    seams: dict[int, np.ndarray] | None = None,
 ) -> FuseResult:
     """Build and fuse the lattice into valid solids, one per connected piece of the lattice.
 
@@ -248,6 +265,9 @@ def fuse_lattice(
         the other hubs by boolean. False builds every hub by boolean.
     bodies : int
         Connected pieces of the lattice: the result must hold as many valid solids.
+    seams : dict or None
+        Node -> direction (3,) that its sphere's seam should face where
+        possible: into a skin, which hides it (:func:`hidden_seam_frames`).
 
     Returns
     -------
@@ -259,18 +279,19 @@ def fuse_lattice(
     if direct and with_nodes:
         u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
-        frames = sphere_frames(struts, u, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN))
+        prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
+        frames = sphere_frames(struts, u, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN), prefer)
     try:
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, workers, progress, bodies)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, workers, progress, bodies, seams)
     except CadError as exc:
         if not frames:
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, workers, progress, bodies)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, workers, progress, bodies, seams)
 
 
-def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray) -> list:
-    """One job per hub that has a node not built directly: its spheres and the half-struts that leave it."""
+def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, seams: dict | None = None) -> list:
+    """One job per hub that has a node not built directly: its spheres (with a seam direction, if any) and the half-struts that leave it."""
     R, A, B, M, rA, rB, rM, labels = lay.R, lay.A, lay.B, lay.M, lay.r_A, lay.r_B, lay.r_M, lay.labels
     groups: dict[int, tuple[list, list]] = {}
     for v in np.unique(struts).tolist():
@@ -278,7 +299,7 @@ def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.n
             continue
         sp, _ = groups.setdefault(int(labels[v]), ([], []))
         if with_nodes:
-            sp.append((nodes[v], float(R[v])))
+            sp.append((nodes[v], float(R[v]), (seams or {}).get(v)))
     for k, (a, b) in enumerate(struts.tolist()):
         la, lb = int(labels[a]), int(labels[b])
         if la == lb:
@@ -292,7 +313,9 @@ def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.n
     return [groups[k] for k in sorted(groups)]
 
 
-def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, workers, progress, bodies: int = 1) -> FuseResult:
+def _fuse(
+    nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, workers, progress, bodies: int = 1, seams=None
+) -> FuseResult:
     """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
     t0 = time.perf_counter()
@@ -301,7 +324,7 @@ def _fuse(nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t
     for _ in range(3):
         clean = np.zeros(len(nodes), dtype=bool)
         clean[list(frames)] = True
-        jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean)
+        jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams)
         total = len(jobs) + len(frames)
         pool = _HubPool(jobs, fuzzy, workers)
         try:

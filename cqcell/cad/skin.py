@@ -1,0 +1,196 @@
+"""Skins as B-rep: faceted slabs with coplanar facets merged, fused to the lattice, drilled.
+
+A slab mesh becomes a solid of planar faces, one per coplanar region, so a
+flat panel's skin has six faces and not one per triangle. The lattice already is one valid solid, and only its
+skin-side nodes and strut ends overlap a skin, so one boolean of the
+lattice with the slabs touches only those: every other face is copied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from OCP.BRep import BRep_Builder
+from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
+from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex, BRepBuilderAPI_MakeWire
+from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
+from OCP.gp import gp_Ax2, gp_Dir, gp_Pln, gp_Pnt
+from OCP.ShapeFix import ShapeFix_Shape, ShapeFix_Solid
+from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed
+from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
+from OCP.TopExp import TopExp_Explorer
+from OCP.TopoDS import TopoDS, TopoDS_Shape, TopoDS_Shell, TopoDS_Solid
+from OCP.TopTools import TopTools_ListOfShape
+
+from ..errors import CadError
+from ..skin import planar_regions
+from .solids import compound, count, is_valid, volume
+
+
+def faceted_solid(vertices: np.ndarray, faces: np.ndarray) -> TopoDS_Shape:
+    """A valid solid bounded by the triangles, each coplanar region one planar face.
+
+    The topology is built once and shared: one vertex per mesh vertex, one
+    edge per mesh edge on a region's boundary, one face per region
+    (:func:`cqcell.skin.planar_regions`), so no sewing is needed.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float
+    faces : (f, 3) int
+        A closed, outward-wound triangle mesh.
+    """
+    extent = float(np.ptp(vertices, axis=0).max())
+    regions = planar_regions(vertices, faces, 1e-9 * extent)
+    verts: dict[int, object] = {}
+    edges: dict[tuple[int, int], object] = {}
+
+    def vertex(i: int):
+        v = verts.get(i)
+        if v is None:
+            v = verts[i] = BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, vertices[i]))).Vertex()
+        return v
+
+    def edge(a: int, b: int):
+        key = (a, b) if a < b else (b, a)
+        e = edges.get(key)
+        if e is None:
+            e = edges[key] = BRepBuilderAPI_MakeEdge(vertex(key[0]), vertex(key[1])).Edge()
+        return e if a < b else e.Reversed()
+
+    builder = BRep_Builder()
+    shells: dict[int, TopoDS_Shell] = {}
+    for normal, point, loops, piece in regions:
+        shell = shells.get(piece)
+        if shell is None:
+            shell = shells[piece] = TopoDS_Shell()
+            builder.MakeShell(shell)
+        plane = gp_Pln(gp_Pnt(*map(float, point)), gp_Dir(*map(float, normal)))
+        wires = []
+        for loop in loops:
+            w = BRepBuilderAPI_MakeWire()
+            for a, b in zip(loop, np.roll(loop, -1)):
+                w.Add(TopoDS.Edge_s(edge(int(a), int(b))))
+            if not w.IsDone():
+                raise CadError("a skin face's outline did not close")
+            wires.append(w.Wire())
+        mf = BRepBuilderAPI_MakeFace(plane, wires[0], True)
+        for w in wires[1:]:
+            mf.Add(w)
+        if not mf.IsDone():
+            raise CadError("a skin face could not be built")
+        builder.Add(shell, mf.Face())
+    solid = TopoDS_Solid()
+    builder.MakeSolid(solid)
+    for shell in shells.values():
+        # A slab of a closed part has two: its outer face, and the inner face bounding the space within.
+        builder.Add(solid, shell)
+    if volume(solid) <= 0:
+        fix = ShapeFix_Solid(solid)
+        fix.Perform()
+        solid = fix.Solid()
+    if volume(solid) <= 0 or not is_valid(solid, parallel=True):
+        raise CadError("the skin did not make a valid solid")
+    return solid
+
+
+def face_count(shape: TopoDS_Shape) -> int:
+    return count(shape, TopAbs_FACE)
+
+
+def drill(start: np.ndarray, diameter: float, length: float) -> TopoDS_Shape:
+    """A vertical cylinder from half a diameter above ``start`` (3,) down ``length``."""
+    top = np.asarray(start, dtype=float) + [0.0, 0.0, 0.5 * diameter]
+    ax = gp_Ax2(gp_Pnt(float(top[0]), float(top[1]), float(top[2]) - length), gp_Dir(0, 0, 1))
+    return BRepPrimAPI_MakeCylinder(ax, 0.5 * diameter, length).Shape()
+
+
+def _cut(shape: TopoDS_Shape, tool: TopoDS_Shape) -> TopoDS_Shape:
+    c = BRepAlgoAPI_Cut(shape, tool)
+    c.SetRunParallel(True)
+    c.SetUseOBB(True)
+    c.Build()
+    if not c.IsDone():
+        raise CadError("a cut of the lightened part did not finish")
+    return c.Shape()
+
+
+def _shells(shape: TopoDS_Shape) -> list[TopoDS_Shell]:
+    out = []
+    exp = TopExp_Explorer(shape, TopAbs_SHELL)
+    while exp.More():
+        out.append(TopoDS.Shell_s(exp.Current()))
+        exp.Next()
+    return out
+
+
+def lightened(
+    part: TopoDS_Shape, space: TopoDS_Shape, cores: list[TopoDS_Shape], lattice: TopoDS_Shape, drills: list[TopoDS_Shape], bodies: int
+) -> TopoDS_Shape:
+    """A closed part with the lattice's ``space`` (less the lattice) and hollow ``cores`` taken out, then drilled.
+
+    Both lie strictly inside the part, so the part needs no boolean: its
+    shell and their shells, turned inside out, bound one solid. The only
+    boolean that meets the lattice is the cut of its space, where the
+    lattice crosses the skins' inner faces.
+    """
+    empty = _cut(space, lattice)
+    builder = BRep_Builder()
+    solid = TopoDS_Solid()
+    builder.MakeSolid(solid)
+    for s in _shells(part):
+        builder.Add(solid, s)
+    for hollow in [empty, *cores]:
+        for s in _shells(hollow):
+            builder.Add(solid, s.Reversed())
+    shape = _cut(solid, compound(drills)) if drills else solid
+    solids = count(shape, TopAbs_SOLID)
+    if solids != bodies or not is_valid(shape, parallel=True):
+        raise CadError(f"the lightened part is {solids} solid(s){'' if solids != bodies else ', invalid'}, not {bodies} valid solid(s)")
+    return shape
+
+
+def with_skins(lattice: TopoDS_Shape, skins: list[TopoDS_Shape], bodies: int) -> TopoDS_Shape:
+    """The lattice fused with its skins, checked to be ``bodies`` valid solids."""
+    args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
+    args.Append(lattice)
+    for s in skins:
+        tools.Append(s)
+    f = BRepAlgoAPI_Fuse()
+    f.SetArguments(args)
+    f.SetTools(tools)
+    f.SetRunParallel(True)
+    f.SetUseOBB(True)
+    f.Build()
+    if not f.IsDone():
+        raise CadError("the lattice did not fuse with its skins")
+    shape = f.Shape()
+    solids = count(shape, TopAbs_SOLID)
+    if solids != bodies or not is_valid(shape, parallel=True):
+        raise CadError(
+            f"the lattice with its skins is {solids} solid(s){'' if solids != bodies else ', invalid'}, not {bodies} valid solid(s)"
+        )
+    return shape
+
+
+def readable(shape: TopoDS_Shape) -> TopoDS_Shape:
+    """The same solid with every closed face (sphere, cylinder) split at its seam, so that STEP reads it back.
+
+    Skins cut node spheres and drills in ways no sphere frame can foresee;
+    a sphere face whose seam is cut into pieces reads back from STEP as
+    its complement. Split open (ShapeUpgrade_ShapeDivideClosed, then
+    ShapeFix_Shape for the new edges' tolerances), it reads back as written.
+    The undivided shape is kept if the split one does not check valid.
+    """
+    d = ShapeUpgrade_ShapeDivideClosed(shape)
+    d.SetNbSplitPoints(1)
+    d.Perform()
+    fix = ShapeFix_Shape(d.Result())
+    fix.Perform()
+    out = fix.Shape()
+    if (
+        count(out, TopAbs_SOLID) == count(shape, TopAbs_SOLID)
+        and is_valid(out, parallel=True)
+        and abs(volume(out) / volume(shape) - 1) < 1e-6
+    ):
+        return out
+    return shape

@@ -1,0 +1,309 @@
+"""The skins' stage: slabs beside the lattice, its nodes embedded in them, one solid and one shell.
+
+:mod:`cqcell.skin` gives the slabs and node positions as arrays; here they
+join a run. The printable mesh is the manifold3d union of the lattice mesh
+with the slab meshes, less the drain holes. The B-rep is the fused lattice
+with the slab solids (:mod:`cqcell.cad.skin`), built the same way.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import manifold3d as m3
+import numpy as np
+import trimesh
+
+from .config import Config, Core, NodeMode
+from .errors import InputError
+from .skin import SkinPlan, drain_points, move_nodes, plan, refinement_levels, skin_struts, slab_mesh
+from .truss.graph import LatticeGraph
+from .truss.hubs import hub_layout
+
+log = logging.getLogger(__name__)
+
+#: Greatest distance of a skin's outer face from the input, as a fraction of the thinnest skin.
+FACE_TOLERANCE = 0.05
+#: How far inside a skin's outer face a node sphere stays, as a fraction of the skin.
+NODE_MARGIN = 0.1
+
+
+@dataclass(eq=False)
+class Slab:
+    """One skin or core as a closed, outward-wound triangle mesh."""
+
+    name: str
+    mesh: trimesh.Trimesh
+    depth_from: float
+    depth_to: float | None
+
+
+def skin_plan(cfg: Config, closed: bool) -> SkinPlan:
+    """The run's slabs (:func:`cqcell.skin.plan`)."""
+    return plan(cfg.skin, cfg.inner_skin, cfg.core, closed, cfg.offset, cfg.layers)
+
+
+def without_skin_struts(g: LatticeGraph, p: SkinPlan) -> LatticeGraph:
+    """The graph less the struts that lie in a skin, which the skin replaces."""
+    inside = skin_struts(g.height, g.struts, p)
+    return g.keeping(~inside) if inside.any() else g
+
+
+def embed(surface, g: LatticeGraph, cfg: Config, p: SkinPlan) -> int:
+    """Move the graph's skin-side nodes deep enough that their spheres stay inside the skins; the count moved.
+
+    Raises
+    ------
+    InputError
+        When a skin is thinner than half the strut diameter: the struts could
+        not overlap it by that much.
+    """
+    d = 2.0 * float(g.radii_ends.max())
+    for flag, t in (("--skin", p.outer), ("--inner-skin", p.inner)):
+        if t > 0 and t < 0.5 * d * (1 + NODE_MARGIN):
+            least = 0.5 * d * (1 + NODE_MARGIN)
+            raise InputError(
+                f"a skin of {t:.4g} ({flag}) is thinner than the struts need to overlap it (half their diameter, "
+                f"{0.5 * d:.4g}); use {flag} {least:.3g} or more, or struts of at most {2 * t / (1 + NODE_MARGIN):.3g}"
+            )
+    with_nodes = cfg.nodes is NodeMode.SPHERE
+    margin = NODE_MARGIN * min(t for t in (p.outer, p.inner) if t > 0)
+    moved = np.zeros(len(g.nodes), dtype=bool)
+    for _ in range(4):
+        # Moving a node changes its struts' angles and so its sphere: repeat until every sphere fits.
+        reach = hub_layout(g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale).R.copy()
+        # Without spheres a strut's own end disc reaches its radius from the node.
+        np.maximum.at(reach, g.struts[:, 0], g.radii_ends[:, 0])
+        np.maximum.at(reach, g.struts[:, 1], g.radii_ends[:, 1])
+        shortfall = reach + margin - _skin_depth(surface, g, p)
+        go = shortfall > 1e-6 * cfg.cell_size
+        if not go.any():
+            break
+        g.nodes = move_nodes(surface, g.nodes, g.height, np.where(go, shortfall, 0.0), p)
+        moved |= go
+    return int(moved.sum())
+
+
+def seam_directions(surface, g: LatticeGraph, p: SkinPlan) -> dict[int, np.ndarray]:
+    """Node -> the direction into its skin's material, for every node on a skin side (where its sphere hides a seam)."""
+    from .surface.distance import closest_points
+
+    out: dict[int, np.ndarray] = {}
+    for side, t, at in ((-1.0, p.outer, g.height <= 1e-9), (1.0, p.inner, g.height >= 1 - 1e-9)):
+        idx = np.flatnonzero(at) if t > 0 else np.zeros(0, np.int64)
+        if len(idx):
+            _, tri, _ = closest_points(surface, g.nodes[idx])
+            for v, n in zip(idx.tolist(), side * surface.offset_normals[tri]):
+                out[v] = n
+    return out
+
+
+def _skin_depth(surface, g: LatticeGraph, p: SkinPlan) -> np.ndarray:
+    """(n,) float: each skin-side node's distance inside its skin's outer face (inf off the skins)."""
+    from .surface.distance import closest_points
+
+    out = np.full(len(g.nodes), np.inf)
+    if p.outer > 0:
+        at = g.height <= 1e-9
+        if at.any():
+            out[at] = closest_points(surface, g.nodes[at])[0]
+    if p.inner > 0:
+        at = g.height >= 1 - 1e-9
+        if at.any():
+            out[at] = p.height - closest_points(surface, g.nodes[at])[0]
+    return out
+
+
+def _slab(res, name: str, a: float, b: float | None, levels: int) -> Slab:
+    m = res.mesh
+    mesh = slab_mesh(res.surface, m.points, res.offsets.layers, res.config.offset, [m.quads, m.tris], a, b, levels)
+    return Slab(name, mesh, a, b)
+
+
+def panel_slabs(res, p: SkinPlan) -> list[Slab]:
+    """The skins of an open surface as closed meshes, refined until the outer face follows the input."""
+    m = res.mesh
+    tol = FACE_TOLERANCE * min(t for t in (p.outer, p.inner) if t > 0)
+    levels = refinement_levels(res.surface, m.points, [m.quads, m.tris], tol)
+    return [_slab(res, name, a, b, levels) for name, a, b in p.slabs()]
+
+
+def hollows(res, p: SkinPlan) -> list[Slab]:
+    """What a closed part loses inside its skin: the lattice's space and, for a hollow core, the core.
+
+    The lattice's space covers only the cells that were kept: where cells
+    are left out (walls thinner than the layer, fillets tighter than it),
+    the part stays solid.
+
+    Raises
+    ------
+    InputError
+        For a hollow core when cells were left out: the core would have no
+        closed inner skin.
+    """
+    m = res.mesh
+    # Inner faces need not follow the input as closely as a part's outer face: within a tenth of the skin.
+    levels = refinement_levels(res.surface, m.points, [m.quads, m.tris], 2 * FACE_TOLERANCE * p.outer, most=2)
+    out = [_slab(res, "lattice space", p.outer, p.height - p.inner, levels)]
+    if p.core is Core.HOLLOW:
+        core = _slab(res, "hollow core", p.height, None, levels)
+        if not core.mesh.is_watertight:
+            left = res.report.get("offset", {}).get("thinning", {}).get("elements_left_out", 0)
+            raise InputError(
+                f"--core hollow needs the layer all round the part, but {left} of its cells were left out (walls thinner "
+                "than the layer, fillets tighter than it); use --core solid, or a smaller --offset or fewer --layers"
+            )
+        out.append(core)
+    return out
+
+
+def drains(res, p: SkinPlan, floor: trimesh.Trimesh) -> np.ndarray:
+    """(k, 3) float: where drain holes start, at the lowest points of ``floor``; empty without holes.
+
+    A hollow core drains through its inner skin, so its holes start at the
+    core's floor and pass down through every skin; otherwise they start at
+    the floor of the lattice's space.
+    """
+    cfg = res.config
+    if not cfg.drain_holes:
+        return np.zeros((0, 3))
+    return drain_points(np.asarray(floor.vertices), cfg.drain_count, max(cfg.drain_holes, 0.25 * p.outer))
+
+
+def drill_length(res, points: np.ndarray) -> float:
+    """Length of a drill from the highest start point down past the part's bottom."""
+    zmin = float(res.surface.bbox[0, 2])
+    return float(points[:, 2].max() - zmin) + 2.0 * float(res.config.drain_holes)
+
+
+def _manifold(mesh: trimesh.Trimesh) -> m3.Manifold:
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.uint64)
+    return m3.Manifold(m3.Mesh64(vert_properties=v, tri_verts=f))
+
+
+def _drills(holes: np.ndarray, diameter: float, length: float, segments: int) -> list[m3.Manifold]:
+    out = []
+    for q in holes:
+        # From half a diameter above the start down through everything below it.
+        c = m3.Manifold.cylinder(length, 0.5 * diameter, 0.5 * diameter, max(segments, 24))
+        out.append(c.translate([float(q[0]), float(q[1]), float(q[2]) + 0.5 * diameter - length]))
+    return out
+
+
+def skinned_mesh(lattice: trimesh.Trimesh, sk: Skinned, segments: int) -> m3.Manifold:
+    """The lattice united with the skins: an open surface's slabs, or a closed part less its hollows and drills."""
+    if sk.part is None:
+        return m3.Manifold.batch_boolean([_manifold(lattice)] + [_manifold(s.mesh) for s in sk.slabs], m3.OpType.Add)
+    hollow = m3.Manifold.batch_boolean([_manifold(s.mesh) for s in sk.slabs], m3.OpType.Add)
+    out = (_manifold(sk.part) - hollow) + _manifold(lattice)
+    drills = _drills(sk.holes, sk.diameter, sk.length, segments)
+    return out - m3.Manifold.batch_boolean(drills, m3.OpType.Add) if drills else out
+
+
+#: Density in g/cm3 of the materials of :data:`cqcell.fem.MATERIALS`.
+DENSITY = {"ti6al4v": 4.43, "316l": 7.99, "alsi10mg": 2.67, "in718": 8.19, "pa12": 1.01, "resin": 1.15}
+#: Cubic centimetres per cubic model unit.
+CM3 = {"mm": 1e-3, "inch": 16.387064}
+
+
+@dataclass(eq=False)
+class Skinned:
+    """The skins of a run, and what they add to its solid and its mesh.
+
+    On an open surface the skins are ``slabs`` united with the lattice. On a
+    closed ``part`` they are what is left of it once the ``slabs`` (the
+    lattice's space, a hollow core) and the drill holes are taken away.
+    """
+
+    plan: SkinPlan
+    slabs: list[Slab]
+    part: trimesh.Trimesh | None
+    holes: np.ndarray
+    bodies: int
+    diameter: float
+    length: float
+    free: float
+    skin_faces: int | None = None
+
+    def brep(self, fused):
+        """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
+        import dataclasses
+
+        from .cad.skin import drill, face_count, faceted_solid, lightened, readable, with_skins
+        from .cad.solids import volume
+
+        solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
+        if self.part is None:
+            shape = with_skins(fused.shape, solids, self.bodies)
+        else:
+            part = faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
+            drills = [drill(q, self.diameter, self.length) for q in self.holes]
+            shape = lightened(part, solids[0], solids[1:], fused.shape, drills, self.bodies)
+            solids.append(part)
+        self.skin_faces = sum(face_count(s) for s in solids)
+        shape = readable(shape)
+        return dataclasses.replace(fused, shape=shape, volume=volume(shape))
+
+    def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> trimesh.Trimesh:
+        """The lattice mesh with its skins, float32-safe."""
+        from .mesh_out.stl import clean_mesh
+
+        return clean_mesh(skinned_mesh(lattice, self, segments), length)
+
+    def skin_volume(self) -> float:
+        if self.part is None:
+            return sum(float(s.mesh.volume) for s in self.slabs)
+        return float(self.part.volume) - sum(float(s.mesh.volume) for s in self.slabs)
+
+    def report(self, lattice_volume: float, total: float, material: str, units: str) -> dict:
+        """Volumes, mass and, on a closed part, the weight saved against the solid part."""
+        skins = self.skin_volume()
+        rho = DENSITY.get(material)
+        out = {
+            "slabs": [{"name": s.name, "from": s.depth_from, "to": s.depth_to, "volume": float(s.mesh.volume)} for s in self.slabs],
+            "skin_volume": skins,
+            "lattice_volume": total - skins,
+            "lattice_volume_with_overlap": lattice_volume,
+            "total_volume": total,
+            "free_space_volume": self.free,
+            "relative_density": (total - skins) / self.free if self.free > 0 else None,
+            "material": material,
+            "mass_g": total * CM3[units] * rho if rho else None,
+            "drain_holes": [[float(c) for c in q] for q in self.holes],
+            "skin_faces": self.skin_faces,
+        }
+        if self.part is not None:
+            part = float(self.part.volume)
+            out["part_volume"] = part
+            out["weight_saved"] = 1.0 - total / part
+        return out
+
+
+def _part(res) -> trimesh.Trimesh:
+    """The closed input as an outward-wound mesh."""
+    s = res.surface
+    mesh = trimesh.Trimesh(s.vertices, s.faces, process=False)
+    return mesh if mesh.volume > 0 else trimesh.Trimesh(s.vertices, s.faces[:, ::-1], process=False)
+
+
+def prepare(res) -> Skinned:
+    """The run's skins, the lattice's free space and the drain holes, with a warning for spaces left closed."""
+    p, cfg = res.skins, res.config
+    bodies = len(res.prepared.bodies) if res.prepared is not None else 1
+    if p.core is None:
+        parts = panel_slabs(res, p)
+        free = float(_slab(res, "free", p.outer, p.height - p.inner, 0).mesh.volume)
+        return Skinned(p, parts, None, np.zeros((0, 3)), bodies, 0.0, 0.0, free)
+    parts = hollows(res, p)
+    holes = drains(res, p, parts[-1].mesh)
+    if not len(holes):
+        what = "the hollow core and the lattice's space are" if p.core is Core.HOLLOW else "the lattice's space is"
+        log.warning(
+            "%s closed inside the skin: powder or resin stays trapped there; --drain-holes D drills %d hole(s) of diameter D at the lowest points",
+            what,
+            cfg.drain_count,
+        )
+    length = drill_length(res, holes) if len(holes) else 0.0
+    return Skinned(p, parts, _part(res), holes, bodies, float(cfg.drain_holes or 0.0), length, float(parts[0].mesh.volume))
