@@ -77,10 +77,12 @@ def _plugin_input(wp: cq.Workplane):
 
 
 def register_plugin(runner: Callable) -> None:
-    """Add ``cq.Workplane.cqcellLattice(cell_size, offset, ...)``, as CadQuery documents plugins.
+    """Add ``cq.Workplane.cqcellLattice(cell_size, offset, ...)`` and ``cqcellLighten(skin, ...)``, as CadQuery documents plugins.
 
-    It builds the lattice on the faces, shells or solids on the stack and puts
-    the fused lattice solid on a new stack entry.
+    ``cqcellLattice`` builds the lattice on the faces, shells or solids on the
+    stack (``skin=`` adds face sheets) and puts the fused solid on a new
+    stack entry. ``cqcellLighten`` turns the solid on the stack into the same
+    part made of its own outer skin with the conformal layer inside it.
     """
 
     def cqcellLattice(
@@ -95,4 +97,33 @@ def register_plugin(runner: Callable) -> None:
         res.parent = self  # chains like newObject, and keeps .graph, .report and .assembly
         return res
 
+    def cqcellLighten(
+        self,
+        skin: float,
+        cell_size: float,
+        layers: int = 1,
+        offset: float | None = None,
+        core: str = "solid",
+        drain_holes: float | None = None,
+        cell: str = "thesis",
+        strut_diameter: float | None = None,
+        **options,
+    ):
+        solid = self.findSolid(searchStack=True, searchParents=True)
+        res = runner(
+            solid,
+            cell_size=cell_size,
+            offset=offset if offset is not None else cell_size,
+            cell=cell,
+            strut_diameter=strut_diameter,
+            skin=skin,
+            layers=layers,
+            core=core,
+            drain_holes=drain_holes,
+            **options,
+        )
+        res.parent = self
+        return res
+
     cq.Workplane.cqcellLattice = cqcellLattice
+    cq.Workplane.cqcellLighten = cqcellLighten

@@ -198,6 +198,14 @@ def write_figures(res, out_dir) -> list[Path]:
     p = out / "histograms.png"
     histograms_png(res.mesh, res.offsets.layers[0], res.config.cell_size, res.config.offset, p)
     paths.append(p)
+    sk = getattr(res, "skins", None)
+    if sk is not None and sk.any and res.stl_mesh is not None:
+        from .cutaway import cutaway_png
+
+        far = sk.height - sk.inner if sk.inner > 0 else None
+        paths.append(
+            cutaway_png(res.stl_mesh, res.surface, sk.outer, far, sk.core is not None and sk.core.value == "solid", out / "cutaway.png")
+        )
     if res.graph is not None and len(res.graph.radii):
         p = out / "lattice.png"
         lattice_png(res.graph, p, f"Lattice '{res.template.name}'")

@@ -22,6 +22,7 @@ _FIGURES = [
     ("offset.png", "Surface and offset meshes"),
     ("lattice.png", "The lattice"),
     ("histograms.png", "Skew, aspect ratio, side length and offset distance"),
+    ("cutaway.png", "Section through the part: skin, lattice and core"),
 ]
 
 
@@ -36,6 +37,31 @@ def _fmt(v, digits=4, noise_is_zero: bool = True) -> str:
         # In statistics, rounding noise (a skew of 3e-14 degrees) reads as zero; parameters are shown as given.
         return "0" if noise_is_zero and abs(v) < 1e-9 else f"{v:.{digits}g}"
     return str(v)
+
+
+def _skin_rows(sk: dict, units: str) -> list[tuple]:
+    """Readable rows, with units, of a run's skins, volumes and mass."""
+    vol = f"{units}³"
+    rows = [
+        (
+            f"{s['name']} (depth {_fmt(s['from'])} to {_fmt(s['to']) if s['to'] is not None else 'the inside'} {units})",
+            f"{_fmt(s['volume'])} {vol}",
+        )
+        for s in sk["slabs"]
+    ]
+    rows += [
+        ("skin volume", f"{_fmt(sk['skin_volume'])} {vol}"),
+        ("lattice volume (outside the skins)", f"{_fmt(sk['lattice_volume'])} {vol}"),
+        ("total volume", f"{_fmt(sk['total_volume'])} {vol}"),
+        ("relative density of the lattice's space", _fmt(sk["relative_density"])),
+    ]
+    if sk.get("mass_g") is not None:
+        rows.append((f"mass in {sk['material']}", f"{_fmt(sk['mass_g'])} g"))
+    if sk.get("part_volume"):
+        rows += [("solid part volume", f"{_fmt(sk['part_volume'])} {vol}"), ("weight saved", f"{100 * sk['weight_saved']:.1f} %")]
+    for k, q in enumerate(sk.get("drain_holes", [])):
+        rows.append((f"drain hole {k + 1} (starts at, drilled along -Z)", f"({', '.join(_fmt(c) for c in q)}) {units}"))
+    return rows
 
 
 def render(report: dict, figures: list[str]) -> str:
@@ -95,6 +121,9 @@ def render(report: dict, figures: list[str]) -> str:
                 ("elements left out (too thin for a cell)", th["elements_left_out"]),
             ]
         parts.append("<h2>Offset quality (Table 4-5)</h2>" + _table(rows, ("output", "value")))
+    sk = report.get("skins")
+    if sk:
+        parts.append("<h2>Skins</h2>" + _table(_skin_rows(sk, cfg.get("units", "mm")), ("quantity", "value")))
     for key, title in (("lattice", "Lattice"), ("brep", "B-rep"), ("stl", "STL"), ("fem", "Finite elements")):
         sec = report.get(key)
         if sec:
