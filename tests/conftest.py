@@ -82,6 +82,14 @@ def model_triangles(name: str) -> np.ndarray:
     return np.asarray(m.triangles)
 
 
+def admesh_fields(stl) -> dict[str, str]:
+    """admesh's report on an STL as {field: first word of its value}."""
+    import subprocess
+
+    out = subprocess.run(["admesh", str(stl)], capture_output=True, check=True).stdout.decode(errors="replace")
+    return {k.strip(): v.strip().split()[0] for k, v in (line.split(":", 1) for line in out.splitlines() if ":" in line)}
+
+
 @pytest.fixture(scope="session")
 def thesis() -> dict:
     return json.loads(TABLES.read_text())

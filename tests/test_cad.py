@@ -18,6 +18,7 @@ from cqcell.truss.graph import build_graph
 from cqcell.truss.hubs import hub_layout
 from cqcell.truss.templates import get_template, load_library
 
+from .conftest import admesh_fields
 from .test_lattice import _block
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -64,8 +65,7 @@ def test_step_round_trip_and_stl_checks(tmp_path):
     write_mesh(mesh, stl)
     if shutil.which("admesh") is None:
         pytest.skip("admesh is not installed (Debian package admesh; .ci/run installs it)")
-    out = subprocess.run(["admesh", str(stl)], capture_output=True, text=True, check=True).stdout
-    fields = {k.strip(): v.strip().split()[0] for k, v in (line.split(":", 1) for line in out.splitlines() if ":" in line)}
+    fields = admesh_fields(stl)
     for key in (
         "Edges fixed",
         "Facets removed",
@@ -75,7 +75,7 @@ def test_step_round_trip_and_stl_checks(tmp_path):
         "Normals fixed",
         "Degenerate facets",
     ):
-        assert fields[key] == "0", (key, out)
+        assert fields[key] == "0", (key, fields)
     assert fields["Number of parts"] == "1"
 
 

@@ -1,0 +1,215 @@
+"""Skins: face sheets on a panel, a closed part lightened inside its own skin, drain holes."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import igl
+import numpy as np
+import pytest
+import trimesh
+
+from cqcell.config import Config
+from cqcell.pipeline import run
+from cqcell.skin import _refine, along_columns, drain_points, planar_regions, slab_mesh
+from cqcell.surface.topology import Surface
+
+from .conftest import admesh_fields, grid_tris, write_binary_stl
+
+SIDE, CELL, T, D = 24.0, 6.0, 1.0, 0.8
+
+
+def _winding(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    return igl.winding_number(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64), np.asarray(points, float))
+
+
+@pytest.fixture(scope="module")
+def panel(tmp_path_factory):
+    """A flat 24 x 24 panel with 1 mm skins on both sides of a 6 mm layer, built to STEP and STL."""
+    tmp = tmp_path_factory.mktemp("panel")
+    stl = write_binary_stl(tmp / "panel.stl", grid_tris(8, 8, SIDE / 8))
+    cfg = Config(cell_size=CELL, offset=CELL, skin=T, inner_skin=T, strut_diameter=D)
+    return run(str(stl), cfg, tmp / "out", figures=False)
+
+
+def test_panel_skins_have_the_analytic_volume(panel):
+    sk = panel.report["skins"]
+    assert [s["name"] for s in sk["slabs"]] == ["outer skin", "inner skin"]
+    # Each skin is the panel's area times its thickness.
+    assert sk["skin_volume"] == pytest.approx(2 * SIDE * SIDE * T, rel=1e-9)
+    assert sk["free_space_volume"] == pytest.approx(SIDE * SIDE * (CELL - 2 * T), rel=1e-9)
+    assert 0 < sk["relative_density"] < 0.5
+    assert sk["total_volume"] == pytest.approx(sk["skin_volume"] + sk["lattice_volume"])
+    assert sk["mass_g"] == pytest.approx(sk["total_volume"] * 1e-3 * 4.43)
+
+
+def test_panel_is_one_valid_solid_and_one_watertight_shell(panel):
+    assert panel.stl_check.ok and panel.stl_check.bodies == 1 and panel.stl_check.cavities == 0
+    chk = panel.report["brep"]["step_reimport"]
+    assert chk["ok"] and chk["solids"] == 1
+    assert panel.solid.volume == pytest.approx(panel.stl_check.volume, rel=5e-3)
+    # The skins are merged faces, not one per triangle: six each.
+    assert panel.report["skins"]["skin_faces"] == 12
+
+
+def test_nothing_protrudes_past_a_skin_and_the_skins_are_solid(panel):
+    mesh = panel.stl_mesh
+    u = np.linspace(0.05 * SIDE, 0.95 * SIDE, 25)
+    x, y = (a.ravel() for a in np.meshgrid(u, u))
+    for z, inside in ((-0.25 * T, False), (CELL + 0.25 * T, False), (0.5 * T, True), (CELL - 0.5 * T, True)):
+        w = _winding(mesh, np.column_stack([x, y, np.full_like(x, z)]))
+        assert np.all(w > 0.5) if inside else np.all(w < 0.5), z
+    assert mesh.bounds[0, 2] >= -1e-6 and mesh.bounds[1, 2] <= CELL + 1e-6
+
+
+def test_panel_nodes_sit_inside_their_skins(panel):
+    g = panel.graph
+    z = g.nodes[:, 2]
+    on_outer, on_inner = g.height <= 1e-9, g.height >= 1 - 1e-9
+    assert on_outer.any() and on_inner.any()
+    assert np.all(z[on_outer] > 0) and np.all(z[on_inner] < CELL)
+    # No strut lies in a skin: the skin replaces them.
+    h = g.height[g.struts]
+    assert not np.any(np.all(h <= 1e-9, axis=1)) and not np.any(np.all(h >= 1 - 1e-9, axis=1))
+
+
+def test_panel_passes_admesh_and_prusa_slicer(panel, tmp_path):
+    stl = panel.files["lattice.stl"]
+    if shutil.which("admesh") is None:
+        pytest.skip("admesh is not installed (Debian package admesh; .ci/run installs it)")
+    fields = admesh_fields(stl)
+    assert fields["Number of parts"] == "1"
+    for key in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Degenerate facets"):
+        assert fields[key] == "0", (key, fields)
+    if shutil.which("prusa-slicer") is None:
+        pytest.skip("prusa-slicer is not installed (Debian package prusa-slicer; .ci/run installs it)")
+    gcode = tmp_path / "panel.gcode"
+    done = subprocess.run(["prusa-slicer", "--export-gcode", str(stl), "--output", str(gcode)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert gcode.stat().st_size > 10_000
+
+
+def test_a_skin_thinner_than_half_a_strut_is_refused(tmp_path, cli, capsys):
+    stl = write_binary_stl(tmp_path / "p.stl", grid_tris(4, 4, 6.0))
+    status = cli("run", stl, "--cell-size", 6, "--offset", 6, "--skin", 0.3, "--strut-diameter", 0.8, "--out", tmp_path / "o", "-q")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and err[0].startswith("error:") and "--skin 0.44 or more" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_core_is_refused_on_an_open_surface(tmp_path, cli, capsys):
+    stl = write_binary_stl(tmp_path / "p.stl", grid_tris(4, 4, 6.0))
+    status = cli("run", stl, "--cell-size", 6, "--offset", 6, "--skin", 1, "--core", "hollow", "--out", tmp_path / "o", "-q")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and err[0].startswith("error: --core applies to closed parts")
+
+
+def test_slab_of_a_curved_surface_follows_it_and_is_closed():
+    """A half cylinder's skin: refined until its outer face is within 5 % of the skin of the surface; volume as analytic."""
+    from cqcell.shapes import half_cylinder
+
+    R, H = 10.0, 20.0
+    m = trimesh.Trimesh(*trimesh.triangles.to_kwargs(half_cylinder(R, H)).values())
+    m.merge_vertices()
+    surf = Surface(np.asarray(m.vertices), np.asarray(m.faces)[:, ::-1])  # wound towards the layer, inwards
+    n = 12  # a structured quad mesh on the half cylinder (axis y), 12 x 6
+    th, y = np.meshgrid(np.linspace(0, np.pi, n + 1), np.linspace(0, H, 7), indexing="ij")
+    pts = np.column_stack([R * np.cos(th.ravel()), y.ravel(), R * np.sin(th.ravel())])
+    idx = np.arange(len(pts)).reshape(n + 1, 7)
+    quads = np.column_stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()])
+    inward = -pts * np.array([1, 0, 1]) / R
+    q = quads[0]
+    if np.dot(np.cross(pts[q[1]] - pts[q[0]], pts[q[2]] - pts[q[0]]), inward[q[0]]) < 0:
+        quads = quads[:, ::-1]  # wound towards the layer, as the pipeline winds them
+    layers = [pts + 3.0 * inward]
+    slab = slab_mesh(surf, pts, layers, 3.0, [quads, np.zeros((0, 3), np.int64)], 0.0, 1.0, 2)
+    assert slab.is_watertight and slab.volume > 0
+    exact = 0.5 * np.pi * (R**2 - (R - 1.0) ** 2) * H
+    assert slab.volume == pytest.approx(exact, rel=2e-3)
+    assert along_columns(pts, layers, 3.0, 1.5) == pytest.approx(pts + 1.5 * inward)
+
+
+def test_refinement_keeps_shared_midpoints():
+    quads = np.array([[0, 1, 2, 3], [1, 4, 5, 2]])
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0]], float)
+    p, f, _ = _refine(pts, [quads], 2)
+    m = trimesh.Trimesh(p, f, process=False)
+    # Each level splits a triangle in four and shares every new midpoint with the neighbour.
+    assert len(f) == 4 * 16 and len(p) == len(np.unique(np.round(p, 12), axis=0))
+    assert m.area == pytest.approx(2.0)
+
+
+def test_planar_regions_merge_a_box_to_six_faces():
+    box = trimesh.creation.box((3, 2, 1)).subdivide().subdivide()
+    regions = planar_regions(np.asarray(box.vertices), np.asarray(box.faces), 1e-9)
+    assert len(regions) == 6
+    assert all(len(loops) == 1 for _, _, loops, _ in regions)
+
+
+def test_drain_points_sit_low_and_apart():
+    g = np.linspace(-10, 10, 21)
+    x, y = np.meshgrid(g, g)
+    floor = np.column_stack([x.ravel(), y.ravel(), 0.01 * (x.ravel() ** 2 + y.ravel() ** 2) / 100])
+    pts = drain_points(floor, 2, 0.5)
+    assert len(pts) == 2 and np.all(pts[:, 2] <= 0.5)
+    assert np.linalg.norm(pts[0, :2] - pts[1, :2]) > 5
+
+
+@pytest.fixture(scope="module")
+def lightened(tmp_path_factory):
+    """A filleted box lightened with a hollow core behind 1 mm skins, drained by two 2 mm holes."""
+    import cadquery as cq
+
+    tmp = tmp_path_factory.mktemp("box")
+    box = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    step = tmp / "box.step"
+    cq.exporters.export(box, str(step))
+    cfg = Config(cell_size=8, offset=4, skin=T, core="hollow", drain_holes=2.0, strut_diameter=0.6)
+    return run(str(step), cfg, tmp / "out", figures=False), box.val().Volume()
+
+
+def _rounded_box(a: float, b: float, c: float, r: float) -> float:
+    """Volume of an a x b x c box whose edges are rounded with radius r (a box swept by a ball)."""
+    x, y, z = a - 2 * r, b - 2 * r, c - 2 * r
+    return x * y * z + 2 * r * (x * y + y * z + z * x) + np.pi * r * r * (x + y + z) + 4 / 3 * np.pi * r**3
+
+
+def test_lightened_box_is_one_valid_solid_open_to_the_outside(lightened):
+    res, part = lightened
+    assert res.report["brep"]["step_reimport"]["ok"] and res.report["brep"]["step_reimport"]["solids"] == 1
+    c = res.stl_check
+    # One connected watertight surface: the drain holes open the core and the lattice's space.
+    assert c.ok and c.bodies == 1 and c.cavities == 0
+    sk = res.report["skins"]
+    assert len(sk["drain_holes"]) == 2
+    assert sk["total_volume"] <= 0.6 * part
+    assert sk["part_volume"] == pytest.approx(part, rel=2e-3)
+    assert sk["weight_saved"] >= 0.4
+
+
+def test_lightened_box_cavity_and_skin(lightened):
+    res, _ = lightened
+    sk = res.report["skins"]
+    core = next(s for s in sk["slabs"] if s["name"] == "hollow core")
+    # The core is the box offset inwards by the layer: 32 x 22 x 12 rounded with radius 1.
+    assert core["volume"] == pytest.approx(_rounded_box(32, 22, 12, 1), rel=1e-2)
+    mesh = res.stl_mesh
+    # The skin is solid at its mid-depth on every flat face, and nothing sticks out a quarter skin beyond it.
+    u = np.linspace(-12, 12, 9)
+    pts_in = np.array([[x, y, 10 - 0.5 * T] for x in u for y in np.linspace(-8, 8, 5)])
+    pts_out = pts_in + [0, 0, 0.75 * T]
+    assert np.all(_winding(mesh, pts_in) > 0.5)
+    assert np.all(_winding(mesh, pts_out) < 0.5)
+
+
+def test_hollow_core_warns_without_drain_holes(tmp_path, caplog):
+    import cadquery as cq
+
+    box = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    step = tmp_path / "b.step"
+    cq.exporters.export(box, str(step))
+    cfg = Config(cell_size=8, offset=4, skin=T, core="hollow", strut_diameter=0.6, stl_only=True)
+    res = run(str(step), cfg, None, figures=False)
+    assert any("trapped" in r.getMessage() for r in caplog.records)
+    assert res.stl_check.cavities == 2  # the core and the lattice's space, both closed
