@@ -18,7 +18,7 @@ from cqcell.config import Config
 from cqcell.inputs import prepare, read_input
 from cqcell.pipeline import mesh_stage
 
-from .conftest import DATA, write_binary_stl
+from .conftest import DATA, admesh_fields, write_binary_stl
 
 
 def _plate(holes: float = 6.5) -> cq.Workplane:
@@ -217,7 +217,6 @@ def test_two_solids_in_a_step_give_two_valid_solids(tmp_path):
 def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path):
     """Short struts in thinned cells overlap their neighbours' cut rings: those hubs merge, and nothing falls back."""
     import shutil
-    import subprocess
 
     from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, write_mesh
     from cqcell.pipeline import Stage, hub_layout_of, run
@@ -234,10 +233,9 @@ def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tm
         pytest.skip("admesh is not installed (Debian package admesh; .ci/run installs it)")
     path = tmp_path / "l.stl"
     write_mesh(res.stl_mesh, path)
-    out = subprocess.run(["admesh", str(path)], capture_output=True, text=True, check=True).stdout
-    fields = {k.strip(): v.strip().split()[0] for k, v in (line.split(":", 1) for line in out.splitlines() if ":" in line)}
+    fields = admesh_fields(path)
     for key in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Normals fixed", "Degenerate facets"):
-        assert fields[key] == "0", (key, out)
+        assert fields[key] == "0", (key, fields)
 
 
 def test_a_few_crowded_cells_are_left_out_instead_of_shrinking_every_strut(caplog):
