@@ -419,14 +419,6 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     with _timed(report, "stl"):
         mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n)
     check = how.pop("check")
-    if skinned is not None:
-        from .mesh_out.stl import check_mesh
-
-        lattice_volume = check.volume
-        with _timed(report, "stl_skins"):
-            mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
-        check = check_mesh(mesh, pieces)
-        report["skins"] = skinned.report(lattice_volume, check.volume, cfg.material, cfg.units.value)
     if how.get("cavities_filled"):
         log.warning(
             "filled %d void(s) of up to %.3g across that the lattice enclosed, where struts and node spheres close around "
@@ -441,6 +433,14 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
             "layers meet); powder or resin stays trapped there: a smaller --cell-size or --offset avoids it",
             check.cavities,
         )
+    if skinned is not None:
+        from .mesh_out.stl import check_mesh
+
+        lattice_volume = check.volume
+        with _timed(report, "stl_skins"):
+            mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
+        check = check_mesh(mesh, pieces)
+        report["skins"] = skinned.report(lattice_volume, check.volume, cfg.material, cfg.units.value)
     report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))} | how
     res.stl_check = check
     res.stl_mesh = mesh

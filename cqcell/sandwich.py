@@ -24,7 +24,7 @@ from .truss.hubs import hub_layout
 log = logging.getLogger(__name__)
 
 #: Greatest distance of a skin's outer face from the input, as a fraction of the thinnest skin.
-FACE_TOLERANCE = 0.05
+FACE_TOLERANCE = 0.1
 #: How far inside a skin's outer face a node sphere stays, as a fraction of the skin.
 NODE_MARGIN = 0.1
 
@@ -143,7 +143,7 @@ def hollows(res, p: SkinPlan) -> list[Slab]:
         closed inner skin.
     """
     m = res.mesh
-    # Inner faces need not follow the input as closely as a part's outer face: within a tenth of the skin.
+    # Inner faces need not follow the input as closely as a skin's outer face: within a fifth of the skin.
     levels = refinement_levels(res.surface, m.points, [m.quads, m.tris], 2 * FACE_TOLERANCE * p.outer, most=2)
     out = [_slab(res, "lattice space", p.outer, p.height - p.inner, levels)]
     if p.core is Core.HOLLOW:

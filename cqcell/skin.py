@@ -216,16 +216,18 @@ def _refine(points: np.ndarray, elements: list[np.ndarray], levels: int) -> tupl
 def refinement_levels(surface: Surface, points: np.ndarray, elements: list[np.ndarray], tolerance: float, most: int = 3) -> int:
     """Splits needed until the refined outer face lies within ``tolerance`` of the surface (at most ``most``).
 
-    The chord error of a refinement is measured at its edge midpoints: the
-    points the next split adds.
+    The refined points are projected onto the surface, as :func:`slab_mesh`
+    does; the chord error is measured at the midpoints of the projected
+    mesh's edges.
     """
-    count = len(points)
     for levels in range(most):
-        pts, _, _ = _refine(points, elements, levels + 1)
-        d, _, _ = closest_points(surface, pts[count:])
+        pts, faces, _ = _refine(points, elements, levels)
+        if levels:
+            pts = closest_points(surface, pts)[2]
+        edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0)
+        d, _, _ = closest_points(surface, 0.5 * (pts[edges[:, 0]] + pts[edges[:, 1]]))
         if not len(d) or float(d.max()) <= tolerance:
             return levels
-        count = len(pts)
     return most
 
 

@@ -213,3 +213,16 @@ def test_hollow_core_warns_without_drain_holes(tmp_path, caplog):
     res = run(str(step), cfg, None, figures=False)
     assert any("trapped" in r.getMessage() for r in caplog.records)
     assert res.stl_check.cavities == 2  # the core and the lattice's space, both closed
+
+
+def test_cqcell_lighten_plugin_takes_the_part_on_the_stack():
+    import cadquery as cq
+
+    import cqcell.api  # noqa: F401  (registers the plugins)
+
+    part = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    lat = part.cqcellLighten(skin=T, cell_size=8, offset=4, strut_diameter=0.6, stl_only=True)
+    sk = lat.report["skins"]
+    assert [s["name"] for s in sk["slabs"]] == ["lattice space"]  # solid core by default
+    assert sk["part_volume"] == pytest.approx(part.val().Volume(), rel=2e-3)
+    assert 0 < sk["weight_saved"] < 1 and lat.stl_mesh.is_watertight
