@@ -17,7 +17,7 @@ import trimesh
 
 from .config import Config, Core, NodeMode
 from .errors import InputError
-from .skin import SkinPlan, drain_points, move_nodes, plan, refinement_levels, skin_struts, slab_mesh
+from .skin import SkinPlan, drain_points, move_nodes, plan, refinement_levels, skin_struts, slab_mesh, without_pinches
 from .truss.graph import LatticeGraph
 from .truss.hubs import hub_layout
 
@@ -117,7 +117,8 @@ def _skin_depth(surface, g: LatticeGraph, p: SkinPlan) -> np.ndarray:
 
 def _slab(res, name: str, a: float, b: float | None, levels: int) -> Slab:
     m = res.mesh
-    mesh = slab_mesh(res.surface, m.points, res.offsets.layers, res.config.offset, [m.quads, m.tris], a, b, levels)
+    elements = without_pinches([m.quads, m.tris])
+    mesh = slab_mesh(res.surface, m.points, res.offsets.layers, res.config.offset, elements, a, b, levels)
     return Slab(name, mesh, a, b)
 
 

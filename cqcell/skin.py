@@ -362,10 +362,10 @@ def planar_regions(vertices: np.ndarray, faces: np.ndarray, tolerance: float) ->
 
     Returns
     -------
-    list of (normal (3,), point (3,), loops, piece)
+    list of (normal (3,), point (3,), loops, piece, triangles (k, 3))
         Per region its plane, its boundary loops of vertex indices (each
-        wound like the triangles; the loop of largest area first) and the
-        connected piece of the mesh it belongs to.
+        wound like the triangles; the loop of largest area first), the
+        connected piece of the mesh it belongs to, and its triangles.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -395,17 +395,21 @@ def planar_regions(vertices: np.ndarray, faces: np.ndarray, tolerance: float) ->
         idx = order_f[s:t]
         tri = faces[idx]
         if len(idx) == 1:  # most regions of a curved skin: the triangle is its own outline
-            out.append((n[idx[0]], vertices[tri[0, 0]], [tri[0]], int(piece[idx[0]])))
+            out.append((n[idx[0]], vertices[tri[0, 0]], [tri[0]], int(piece[idx[0]]), tri))
             continue
         de = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
         k = np.sort(de, axis=1)
         _, inv, cnt = np.unique(k, axis=0, return_inverse=True, return_counts=True)
         rim = de[cnt[inv.ravel()] == 1]
+        if np.bincount(rim[:, 0]).max() > 1:
+            # The region touches itself at a vertex: its outline is no simple loop, so keep its triangles apart.
+            out += [(n[i], vertices[faces[i, 0]], [faces[i]], int(piece[i]), faces[i : i + 1]) for i in idx.tolist()]
+            continue
         loops = _chain(rim)
         area = n[idx].T @ np.linalg.norm(np.cross(p1[idx] - p0[idx], p2[idx] - p0[idx]), axis=1)
         normal = area / np.linalg.norm(area)
         loops.sort(key=lambda lp: -abs(_loop_area(vertices[lp], normal)))
-        out.append((normal, vertices[tri[0, 0]], loops, int(piece[idx[0]])))
+        out.append((normal, vertices[tri[0, 0]], loops, int(piece[idx[0]]), tri))
     return out
 
 
@@ -434,3 +438,34 @@ def _chain(edges: np.ndarray) -> list[np.ndarray]:
 def _loop_area(points: np.ndarray, normal: np.ndarray) -> float:
     """Signed area of a closed polygon (k, 3) about ``normal``."""
     return 0.5 * float(normal @ np.cross(points, np.roll(points, -1, axis=0)).sum(axis=0))
+
+
+def without_pinches(elements: list[np.ndarray], rounds: int = 20) -> list[np.ndarray]:
+    """The elements less those at pinch vertices, where the region touches itself at a single node.
+
+    Left-out cells can leave the mesh's kept region touching itself at a
+    vertex; a slab over it would share that vertex's wall edge four ways,
+    which no solid allows. Dropping the elements there keeps the material
+    solid at that spot instead.
+
+    Parameters
+    ----------
+    elements : list of (k, 4) or (k, 3) int
+        Quads and triangles, consistently wound.
+    """
+    els = [e.copy() for e in elements]
+    for _ in range(rounds):
+        sides = [np.stack([e, np.roll(e, -1, axis=1)], 2).reshape(-1, 2) for e in els if len(e)]
+        if not sides:
+            return els
+        d = np.concatenate(sides)
+        key = np.sort(d, axis=1)
+        _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        rim = d[counts[inv.ravel()] == 1]
+        starts = np.bincount(rim[:, 0])
+        pinch = np.flatnonzero(starts > 1)
+        if not len(pinch):
+            return els
+        # Drop every element at a pinch: the simplest change that is sure to remove it.
+        els = [e[~np.isin(e, pinch).any(axis=1)] if len(e) else e for e in els]
+    return els

@@ -144,7 +144,7 @@ def test_planar_regions_merge_a_box_to_six_faces():
     box = trimesh.creation.box((3, 2, 1)).subdivide().subdivide()
     regions = planar_regions(np.asarray(box.vertices), np.asarray(box.faces), 1e-9)
     assert len(regions) == 6
-    assert all(len(loops) == 1 for _, _, loops, _ in regions)
+    assert all(len(loops) == 1 for _, _, loops, _, _ in regions)
 
 
 def test_drain_points_sit_low_and_apart():
@@ -226,3 +226,14 @@ def test_cqcell_lighten_plugin_takes_the_part_on_the_stack():
     assert [s["name"] for s in sk["slabs"]] == ["lattice space"]  # solid core by default
     assert sk["part_volume"] == pytest.approx(part.val().Volume(), rel=2e-3)
     assert 0 < sk["weight_saved"] < 1 and lat.stl_mesh.is_watertight
+
+
+def test_pinch_vertices_are_dropped():
+    from cqcell.skin import without_pinches
+
+    # Two squares that touch at one corner (node 2): a slab over them would share a wall edge four ways.
+    quads = np.array([[0, 1, 2, 3], [2, 4, 5, 6]])
+    kept = without_pinches([quads, np.zeros((0, 3), np.int64)])
+    assert len(kept[0]) == 0
+    grid = np.array([[0, 1, 4, 3], [1, 2, 5, 4]])  # sharing an edge: nothing to drop
+    assert len(without_pinches([grid])[0]) == 2

@@ -12,6 +12,7 @@ import numpy as np
 from OCP.BRep import BRep_Builder
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex, BRepBuilderAPI_MakeWire
+from OCP.BRepCheck import BRepCheck_Analyzer
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pln, gp_Pnt
 from OCP.ShapeFix import ShapeFix_Shape, ShapeFix_Solid
@@ -59,26 +60,18 @@ def faceted_solid(vertices: np.ndarray, faces: np.ndarray) -> TopoDS_Shape:
 
     builder = BRep_Builder()
     shells: dict[int, TopoDS_Shell] = {}
-    for normal, point, loops, piece in regions:
+    for normal, point, loops, piece, tris in regions:
         shell = shells.get(piece)
         if shell is None:
             shell = shells[piece] = TopoDS_Shell()
             builder.MakeShell(shell)
-        plane = gp_Pln(gp_Pnt(*map(float, point)), gp_Dir(*map(float, normal)))
-        wires = []
-        for loop in loops:
-            w = BRepBuilderAPI_MakeWire()
-            for a, b in zip(loop, np.roll(loop, -1)):
-                w.Add(TopoDS.Edge_s(edge(int(a), int(b))))
-            if not w.IsDone():
-                raise CadError("a skin face's outline did not close")
-            wires.append(w.Wire())
-        mf = BRepBuilderAPI_MakeFace(plane, wires[0], True)
-        for w in wires[1:]:
-            mf.Add(w)
-        if not mf.IsDone():
-            raise CadError("a skin face could not be built")
-        builder.Add(shell, mf.Face())
+        face = _planar_face(normal, point, loops, edge)
+        if len(tris) > 1 and not BRepCheck_Analyzer(face).IsValid():
+            # A merged outline OCCT cannot orient (a thinned slab folds over itself there): keep its triangles.
+            for t in tris:
+                builder.Add(shell, _planar_face(_normal(vertices[t]), vertices[t[0]], [t], edge))
+            continue
+        builder.Add(shell, face)
     solid = TopoDS_Solid()
     builder.MakeSolid(solid)
     for shell in shells.values():
@@ -91,6 +84,30 @@ def faceted_solid(vertices: np.ndarray, faces: np.ndarray) -> TopoDS_Shape:
     if volume(solid) <= 0 or not is_valid(solid, parallel=True):
         raise CadError("the skin did not make a valid solid")
     return solid
+
+
+def _normal(tri: np.ndarray) -> np.ndarray:
+    n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    return n / np.linalg.norm(n)
+
+
+def _planar_face(normal, point, loops, edge):
+    """One planar face bounded by ``loops`` of vertex indices, the first the outer one; ``edge(a, b)`` gives shared edges."""
+    plane = gp_Pln(gp_Pnt(*map(float, point)), gp_Dir(*map(float, normal)))
+    wires = []
+    for loop in loops:
+        w = BRepBuilderAPI_MakeWire()
+        for a, b in zip(loop, np.roll(loop, -1)):
+            w.Add(TopoDS.Edge_s(edge(int(a), int(b))))
+        if not w.IsDone():
+            raise CadError("a skin face's outline did not close")
+        wires.append(w.Wire())
+    mf = BRepBuilderAPI_MakeFace(plane, wires[0], True)
+    for w in wires[1:]:
+        mf.Add(w)
+    if not mf.IsDone():
+        raise CadError("a skin face could not be built")
+    return mf.Face()
 
 
 def face_count(shape: TopoDS_Shape) -> int:
