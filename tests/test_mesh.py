@@ -139,3 +139,15 @@ def test_a_staircase_boundary_has_no_corners_but_its_ends():
         staircase = {p for p in pts if 0 < p[0] < 8 and 0 < p[1] < 8}
         assert (len(staircase) > 10) if window == 0 else not staircase, (window, sorted(staircase))
         assert {(1.0, 8.0), (8.0, 1.0)} <= pts  # the two ends, where it meets the surface edge
+
+
+def test_a_square_whose_boundary_loop_starts_at_a_corner_meshes_as_an_exact_grid():
+    """The loop of a square grid's boundary starts at its first vertex, a corner: it must stay one corner, not three."""
+    from .conftest import grid_tris
+
+    surface, _ = surface_from_triangles(grid_tris(8, 8, 3.0))  # 24 x 24, input vertices every 3
+    mesh = build_surface_mesh(surface, sample(surface, 2.0), 6.0, 0.87)
+    assert len(mesh.quads) == 16 and len(mesh.tris) == 0
+    skew, aspect = quad_skew_aspect(mesh.points[mesh.quads])
+    assert np.max(skew) < 1e-6 and np.max(aspect) < 1 + 1e-9
+    assert np.allclose(side_lengths(mesh.points, mesh.quads), 6.0)

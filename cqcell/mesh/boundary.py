@@ -135,6 +135,14 @@ def find_corners(surface: Surface, labels: np.ndarray, on_pb: np.ndarray, corner
             d1, d2 = pts[i] - behind, ahead - pts[i]
             c = d1 @ d2 / (np.linalg.norm(d1) * np.linalg.norm(d2) + 1e-300)
             angle[i] = np.arccos(np.clip(c, -1, 1))
+        if closed and not corner[cv[0]]:
+            # A loop's arbitrary start may sit inside a run of turning vertices (a square's corner when the
+            # loop starts there): start it at its straightest vertex instead, so no run is cut in two.
+            k = int(np.argmin(angle[:-1]))
+            cv = cv[k:-1] + cv[:k] + [cv[k]]
+            angle = np.concatenate([angle[k:-1], angle[:k], [angle[k]]])
+            pts = v[cv]
+            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         # The sharpest vertex of each run over the limit (neighbours within the window) ends the line.
         over = angle > corner_angle
         if closed and over[0]:
