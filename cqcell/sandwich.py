@@ -41,6 +41,8 @@ class Slab:
 
 def skin_plan(cfg: Config, closed: bool) -> SkinPlan:
     """The run's slabs (:func:`cqcell.skin.plan`)."""
+    if cfg.drain_holes and not closed:
+        raise InputError("--drain-holes drains the spaces inside a closed part; an open surface has none: leave it out")
     return plan(cfg.skin, cfg.inner_skin, cfg.core, closed, cfg.offset, cfg.layers)
 
 

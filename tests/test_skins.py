@@ -237,3 +237,10 @@ def test_pinch_vertices_are_dropped():
     assert len(kept[0]) == 0
     grid = np.array([[0, 1, 4, 3], [1, 2, 5, 4]])  # sharing an edge: nothing to drop
     assert len(without_pinches([grid])[0]) == 2
+
+
+def test_drain_holes_are_refused_on_an_open_surface(tmp_path, cli, capsys):
+    stl = write_binary_stl(tmp_path / "p.stl", grid_tris(4, 4, 6.0))
+    status = cli("run", stl, "--cell-size", 6, "--offset", 6, "--skin", 1, "--drain-holes", 2, "--out", tmp_path / "o", "-q")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and err[0].startswith("error: --drain-holes drains")
