@@ -41,8 +41,7 @@ from OCP.BinTools import BinTools
 from OCP.BOPAlgo import BOPAlgo_GlueFull, BOPAlgo_GlueShift
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
 from OCP.TopAbs import TopAbs_SOLID
-from OCP.TopExp import TopExp_Explorer
-from OCP.TopoDS import TopoDS, TopoDS_Shape
+from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
@@ -58,6 +57,7 @@ from .solids import (
     seam_clearance,
     sphere_frame,
     strut_solid,
+    subshapes,
     volume,
     without_cavities,
 )
@@ -217,15 +217,6 @@ def build_hubs_to_file(jobs, fuzzy: float, path: str, tick=None) -> int:
             tick()
     BinTools.Write_s(compound(hubs), path)
     return len(hubs)
-
-
-def _solids(shape: TopoDS_Shape) -> list[TopoDS_Shape]:
-    out = []
-    exp = TopExp_Explorer(shape, TopAbs_SOLID)
-    while exp.More():
-        out.append(TopoDS.Solid_s(exp.Current()))
-        exp.Next()
-    return out
 
 
 def fuse_lattice(
@@ -478,7 +469,7 @@ class _HubPool:
         for i in range(len(self.chunks)):
             shape = TopoDS_Shape()
             BinTools.Read_s(shape, self._path(f"hubs{i}.bin"))
-            hubs.extend(_solids(shape))
+            hubs.extend(subshapes(shape, TopAbs_SOLID))
         self.stop()
         return hubs
 

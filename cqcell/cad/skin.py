@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from OCP.BRep import BRep_Builder
-from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
+from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex, BRepBuilderAPI_MakeWire
 from OCP.BRepCheck import BRepCheck_Analyzer
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
@@ -18,13 +18,12 @@ from OCP.gp import gp_Ax2, gp_Dir, gp_Pln, gp_Pnt
 from OCP.ShapeFix import ShapeFix_Shape, ShapeFix_Solid
 from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed
 from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
-from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS, TopoDS_Shape, TopoDS_Shell, TopoDS_Solid
-from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
 from ..skin import planar_regions
-from .solids import compound, count, is_valid, volume
+from .fuse import fuse_shapes
+from .solids import compound, count, is_valid, subshapes, volume
 
 
 def faceted_solid(vertices: np.ndarray, faces: np.ndarray) -> TopoDS_Shape:
@@ -131,15 +130,6 @@ def _cut(shape: TopoDS_Shape, tool: TopoDS_Shape) -> TopoDS_Shape:
     return c.Shape()
 
 
-def _shells(shape: TopoDS_Shape) -> list[TopoDS_Shell]:
-    out = []
-    exp = TopExp_Explorer(shape, TopAbs_SHELL)
-    while exp.More():
-        out.append(TopoDS.Shell_s(exp.Current()))
-        exp.Next()
-    return out
-
-
 def lightened(
     part: TopoDS_Shape, space: TopoDS_Shape, cores: list[TopoDS_Shape], lattice: TopoDS_Shape, drills: list[TopoDS_Shape], bodies: int
 ) -> TopoDS_Shape:
@@ -154,10 +144,10 @@ def lightened(
     builder = BRep_Builder()
     solid = TopoDS_Solid()
     builder.MakeSolid(solid)
-    for s in _shells(part):
+    for s in subshapes(part, TopAbs_SHELL):
         builder.Add(solid, s)
     for hollow in [empty, *cores]:
-        for s in _shells(hollow):
+        for s in subshapes(hollow, TopAbs_SHELL):
             builder.Add(solid, s.Reversed())
     shape = _cut(solid, compound(drills)) if drills else solid
     solids = count(shape, TopAbs_SOLID)
@@ -168,19 +158,7 @@ def lightened(
 
 def with_skins(lattice: TopoDS_Shape, skins: list[TopoDS_Shape], bodies: int) -> TopoDS_Shape:
     """The lattice fused with its skins, checked to be ``bodies`` valid solids."""
-    args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
-    args.Append(lattice)
-    for s in skins:
-        tools.Append(s)
-    f = BRepAlgoAPI_Fuse()
-    f.SetArguments(args)
-    f.SetTools(tools)
-    f.SetRunParallel(True)
-    f.SetUseOBB(True)
-    f.Build()
-    if not f.IsDone():
-        raise CadError("the lattice did not fuse with its skins")
-    shape = f.Shape()
+    shape = fuse_shapes([lattice, *skins])
     solids = count(shape, TopAbs_SOLID)
     if solids != bodies or not is_valid(shape, parallel=True):
         raise CadError(

@@ -170,6 +170,17 @@ def is_valid(shape: TopoDS_Shape, parallel: bool = False) -> bool:
     return bool(BRepCheck_Analyzer(shape, True, parallel).IsValid())
 
 
+def subshapes(shape: TopoDS_Shape, kind) -> list[TopoDS_Shape]:
+    """Every sub-shape of ``kind`` (``TopAbs_SOLID``, ``TopAbs_SHELL``, ...), cast to its type."""
+    cast = {TopAbs_SOLID: TopoDS.Solid_s, TopAbs_SHELL: TopoDS.Shell_s}.get(kind, lambda x: x)
+    out = []
+    exp = TopExp_Explorer(shape, kind)
+    while exp.More():
+        out.append(cast(exp.Current()))
+        exp.Next()
+    return out
+
+
 def count(shape: TopoDS_Shape, kind) -> int:
     exp = TopExp_Explorer(shape, kind)
     n = 0
