@@ -17,7 +17,7 @@ import trimesh
 
 from .config import Config, Core, NodeMode
 from .errors import InputError
-from .skin import SkinPlan, drain_points, move_nodes, plan, refinement_levels, skin_struts, slab_mesh, without_pinches
+from .skin import Refined, SkinPlan, drain_points, plan, refine, skin_frames, skin_struts, slab_mesh, without_pinches
 from .truss.graph import LatticeGraph
 from .truss.hubs import hub_layout
 
@@ -78,58 +78,39 @@ def embed(surface, g: LatticeGraph, cfg: Config, p: SkinPlan) -> int:
         # Without spheres a strut's own end disc reaches its radius from the node.
         np.maximum.at(reach, g.struts[:, 0], g.radii_ends[:, 0])
         np.maximum.at(reach, g.struts[:, 1], g.radii_ends[:, 1])
-        shortfall = reach + margin - _skin_depth(surface, g, p)
+        depth, inward = skin_frames(surface, g.nodes, g.height, p)
+        shortfall = reach + margin - depth
         go = shortfall > 1e-6 * cfg.cell_size
         if not go.any():
             break
-        g.nodes = move_nodes(surface, g.nodes, g.height, np.where(go, shortfall, 0.0), p)
+        g.nodes = g.nodes + np.where(go, shortfall, 0.0)[:, None] * inward
         moved |= go
     return int(moved.sum())
 
 
 def seam_directions(surface, g: LatticeGraph, p: SkinPlan) -> dict[int, np.ndarray]:
     """Node -> the direction into its skin's material, for every node on a skin side (where its sphere hides a seam)."""
-    from .surface.distance import closest_points
-
-    out: dict[int, np.ndarray] = {}
-    for side, t, at in ((-1.0, p.outer, g.height <= 1e-9), (1.0, p.inner, g.height >= 1 - 1e-9)):
-        idx = np.flatnonzero(at) if t > 0 else np.zeros(0, np.int64)
-        if len(idx):
-            _, tri, _ = closest_points(surface, g.nodes[idx])
-            for v, n in zip(idx.tolist(), side * surface.offset_normals[tri]):
-                out[v] = n
-    return out
+    depth, inward = skin_frames(surface, g.nodes, g.height, p)
+    return {int(v): -inward[v] for v in np.flatnonzero(np.isfinite(depth))}
 
 
-def _skin_depth(surface, g: LatticeGraph, p: SkinPlan) -> np.ndarray:
-    """(n,) float: each skin-side node's distance inside its skin's outer face (inf off the skins)."""
-    from .surface.distance import closest_points
-
-    out = np.full(len(g.nodes), np.inf)
-    if p.outer > 0:
-        at = g.height <= 1e-9
-        if at.any():
-            out[at] = closest_points(surface, g.nodes[at])[0]
-    if p.inner > 0:
-        at = g.height >= 1 - 1e-9
-        if at.any():
-            out[at] = p.height - closest_points(surface, g.nodes[at])[0]
-    return out
-
-
-def _slab(res, name: str, a: float, b: float | None, levels: int) -> Slab:
+def _refined(res, tolerance: float, most: int) -> tuple[Refined, list[np.ndarray]]:
+    """The run's surface mesh refined for its slabs, less the elements at pinch vertices (:func:`without_pinches`)."""
     m = res.mesh
     elements = without_pinches([m.quads, m.tris])
-    mesh = slab_mesh(res.surface, m.points, res.offsets.layers, res.config.offset, elements, a, b, levels)
+    return refine(res.surface, m.points, elements, tolerance, most), elements
+
+
+def _slab(res, refined: Refined, name: str, a: float, b: float | None) -> Slab:
+    mesh = slab_mesh(res.surface, refined, res.mesh.points, res.offsets.layers, res.config.offset, a, b)
     return Slab(name, mesh, a, b)
 
 
-def panel_slabs(res, p: SkinPlan) -> list[Slab]:
-    """The skins of an open surface as closed meshes, refined until the outer face follows the input."""
-    m = res.mesh
-    tol = FACE_TOLERANCE * min(t for t in (p.outer, p.inner) if t > 0)
-    levels = refinement_levels(res.surface, m.points, [m.quads, m.tris], tol)
-    return [_slab(res, name, a, b, levels) for name, a, b in p.slabs()]
+def panel_slabs(res, p: SkinPlan) -> tuple[list[Slab], float]:
+    """The skins of an open surface as closed meshes, refined until the outer face follows the input; and the free space's volume."""
+    refined, _ = _refined(res, FACE_TOLERANCE * min(t for t in (p.outer, p.inner) if t > 0), 3)
+    slabs = [_slab(res, refined, name, a, b) for name, a, b in p.slabs()]
+    return slabs, float(_slab(res, refined, "free", p.outer, p.height - p.inner).mesh.volume)
 
 
 def hollows(res, p: SkinPlan) -> list[Slab]:
@@ -145,17 +126,18 @@ def hollows(res, p: SkinPlan) -> list[Slab]:
         For a hollow core when cells were left out: the core would have no
         closed inner skin.
     """
-    m = res.mesh
     # Inner faces need not follow the input as closely as a skin's outer face: within a fifth of the skin.
-    levels = refinement_levels(res.surface, m.points, [m.quads, m.tris], 2 * FACE_TOLERANCE * p.outer, most=2)
-    out = [_slab(res, "lattice space", p.outer, p.height - p.inner, levels)]
+    refined, elements = _refined(res, 2 * FACE_TOLERANCE * p.outer, 2)
+    out = [_slab(res, refined, "lattice space", p.outer, p.height - p.inner)]
     if p.core is Core.HOLLOW:
-        core = _slab(res, "hollow core", p.height, None, levels)
+        core = _slab(res, refined, "hollow core", p.height, None)
         if not core.mesh.is_watertight:
-            left = res.report.get("offset", {}).get("thinning", {}).get("elements_left_out", 0)
+            left = len(res.mesh.quads) + len(res.mesh.tris) - sum(len(e) for e in elements)
+            left += res.report.get("offset", {}).get("thinning", {}).get("elements_left_out", 0)
+            left += res.report.get("lattice", {}).get("elements_left_out_crowded", 0)
             raise InputError(
                 f"--core hollow needs the layer all round the part, but {left} of its cells were left out (walls thinner "
-                "than the layer, fillets tighter than it); use --core solid, or a smaller --offset or fewer --layers"
+                "than the layer, fillets tighter than it, crowded struts); use --core solid, or a smaller --offset or fewer --layers"
             )
         out.append(core)
     return out
@@ -296,8 +278,7 @@ def prepare(res) -> Skinned:
     p, cfg = res.skins, res.config
     bodies = len(res.prepared.bodies) if res.prepared is not None else 1
     if p.core is None:
-        parts = panel_slabs(res, p)
-        free = float(_slab(res, "free", p.outer, p.height - p.inner, 0).mesh.volume)
+        parts, free = panel_slabs(res, p)
         return Skinned(p, parts, None, np.zeros((0, 3)), bodies, 0.0, 0.0, free)
     parts = hollows(res, p)
     holes = drains(res, p, parts[-1].mesh)

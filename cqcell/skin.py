@@ -9,7 +9,7 @@ inside a closed part.
 
 The lattice's cells then span from the outer skin's mid-depth to the inner
 skin's, and its nodes on a skin side lie inside that skin
-(:func:`move_nodes`). Each slab is a closed triangle mesh built from the
+(:func:`skin_frames`). Each slab is a closed triangle mesh built from the
 surface mesh, refined where the surface curves so that its outer face
 follows the input (:func:`slab_mesh`).
 """
@@ -24,7 +24,7 @@ import trimesh
 from .config import Core
 from .errors import InputError
 from .surface.distance import closest_points
-from .surface.topology import Surface
+from .surface.topology import Surface, edge_table
 
 
 @dataclass(frozen=True)
@@ -148,31 +148,54 @@ def cell_levels(base: np.ndarray, layers: list[np.ndarray], offset: float, p: Sk
     return pts[0], pts[1:]
 
 
+def skin_sides(height: np.ndarray, p: SkinPlan) -> list[tuple[float, np.ndarray]]:
+    """(sign, mask (n,) bool) per skin: nodes at height 0 (outer skin, +1) and 1 (inner skin, -1).
+
+    The sign turns the offset side's normal into the direction from the
+    skin towards the lattice.
+    """
+    out = []
+    if p.outer > 0:
+        out.append((1.0, height <= 1e-9))
+    if p.inner > 0:
+        out.append((-1.0, height >= 1 - 1e-9))
+    return out
+
+
 def skin_struts(height: np.ndarray, struts: np.ndarray, p: SkinPlan) -> np.ndarray:
     """(m,) bool: struts that lie wholly in a skin (both ends at its mid-depth); the skin replaces them."""
-    h = height[struts]
     out = np.zeros(len(struts), dtype=bool)
-    if p.outer > 0:
-        out |= np.all(h <= 1e-9, axis=1)
-    if p.inner > 0:
-        out |= np.all(h >= 1 - 1e-9, axis=1)
+    for _, at in skin_sides(height, p):
+        out |= np.all(at[struts], axis=1)
     return out
 
 
-def move_nodes(surface: Surface, nodes: np.ndarray, height: np.ndarray, shortfall: np.ndarray, p: SkinPlan) -> np.ndarray:
-    """(n, 3) float: skin-side nodes moved ``shortfall`` (n,) further from their skin's outer face.
+def skin_frames(surface: Surface, nodes: np.ndarray, height: np.ndarray, p: SkinPlan) -> tuple[np.ndarray, np.ndarray]:
+    """How deep each skin-side node sits in its skin, and which way the lattice lies, from one closest-point query.
 
-    Outer-skin nodes (height 0) move along the offset side's normal at their
-    closest surface point, inner-skin nodes (height 1) against it: both
-    towards the lattice.
+    Returns
+    -------
+    depth : (n,) float
+        Distance inside the skin's outer face (the surface, or the layer's
+        far side for the inner skin); inf off the skins.
+    inward : (n, 3) float
+        Unit direction from the skin towards the lattice (the offset side's
+        normal at the closest surface point, reversed for the inner skin);
+        zero off the skins.
     """
-    out = nodes.copy()
-    for side, t, at in ((1.0, p.outer, height <= 1e-9), (-1.0, p.inner, height >= 1 - 1e-9)):
-        idx = np.flatnonzero(at & (shortfall > 0)) if t > 0 else np.zeros(0, np.int64)
-        if len(idx):
-            _, tri, _ = closest_points(surface, out[idx])
-            out[idx] += side * shortfall[idx, None] * surface.offset_normals[tri]
-    return out
+    depth = np.full(len(nodes), np.inf)
+    inward = np.zeros((len(nodes), 3))
+    on = np.zeros(len(nodes), dtype=bool)
+    sign = np.zeros(len(nodes))
+    for side, at in skin_sides(height, p):
+        on |= at
+        sign[at] = side
+    idx = np.flatnonzero(on)
+    if len(idx):
+        d, tri, _ = closest_points(surface, nodes[idx])
+        depth[idx] = np.where(sign[idx] > 0, d, p.height - d)
+        inward[idx] = sign[idx, None] * surface.offset_normals[tri]
+    return depth, inward
 
 
 def _refine(points: np.ndarray, elements: list[np.ndarray], levels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -213,73 +236,86 @@ def _refine(points: np.ndarray, elements: list[np.ndarray], levels: int) -> tupl
     return W @ points, faces, W
 
 
-def refinement_levels(surface: Surface, points: np.ndarray, elements: list[np.ndarray], tolerance: float, most: int = 3) -> int:
-    """Splits needed until the refined outer face lies within ``tolerance`` of the surface (at most ``most``).
+@dataclass(eq=False)
+class Refined:
+    """The surface mesh split into triangles and refined, its new points projected onto the surface.
 
-    The refined points are projected onto the surface, as :func:`slab_mesh`
-    does; the chord error is measured at the midpoints of the projected
-    mesh's edges.
+    Attributes
+    ----------
+    faces : (f, 3) int
+    weights : (p, n) sparse
+        Every refined point as an average of the n surface mesh nodes (the first n are those nodes).
+    projected : (p, 3) float
+        The refined points on the surface.
+    normals : (p, 3) float or None
+        The offset side's normal under each projected point (None without refinement).
     """
-    for levels in range(most):
-        pts, faces, _ = _refine(points, elements, levels)
+
+    faces: np.ndarray
+    weights: object
+    projected: np.ndarray
+    normals: np.ndarray | None
+
+
+def refine(surface: Surface, points: np.ndarray, elements: list[np.ndarray], tolerance: float, most: int = 3) -> Refined:
+    """The fewest splits (at most ``most``) after which the projected mesh lies within ``tolerance`` of the surface.
+
+    The chord error is measured at the midpoints of the projected mesh's edges.
+    """
+    for levels in range(most + 1):
+        pts, faces, W = _refine(points, elements, levels)
+        tri = None
         if levels:
-            pts = closest_points(surface, pts)[2]
-        edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0)
+            _, tri, pts = closest_points(surface, pts)
+        if levels == most:
+            break
+        edges = edge_table(faces)[0]
         d, _, _ = closest_points(surface, 0.5 * (pts[edges[:, 0]] + pts[edges[:, 1]]))
         if not len(d) or float(d.max()) <= tolerance:
-            return levels
-    return most
+            break
+    return Refined(faces, W, pts, None if tri is None else surface.offset_normals[tri])
 
 
 def slab_mesh(
     surface: Surface,
+    refined: Refined,
     base: np.ndarray,
     layers: list[np.ndarray],
     offset: float,
-    elements: list[np.ndarray],
     depth_from: float,
     depth_to: float | None,
-    levels: int,
 ) -> trimesh.Trimesh:
     """The closed triangle mesh of the slab between two depths.
 
     Parameters
     ----------
     surface : Surface
-        The input: a face at depth 0 is projected onto it.
+        The input, which refined points are pushed clear of.
+    refined : Refined
+        The surface mesh's triangles, refined (:func:`refine`).
     base, layers, offset
         Surface nodes and their offset layers (:func:`along_columns`).
-    elements : list of (k, 4) or (k, 3) int
-        Surface mesh quads and triangles.
     depth_from : float
     depth_to : float or None
         None for a solid core: the region beyond ``depth_from`` (the mesh
         must then be closed, as on a closed part).
-    levels : int
-        Midpoint splits of every triangle (:func:`refinement_levels`).
 
     Returns
     -------
     trimesh.Trimesh
         Wound outwards: the face at ``depth_from`` faces the surface side.
     """
-    _, faces, W = _refine(base, elements, levels)
-    rim_from = W @ base
-    projected, normals = rim_from, None
-    if len(rim_from) > len(base):
-        _, tri, projected = closest_points(surface, rim_from)
-        normals = surface.offset_normals[tri]
-    nb = len(base)
+    faces, W, nb = refined.faces, refined.weights, len(base)
 
     def at(depth: float) -> np.ndarray:
         # Surface nodes keep their columns exactly, so the cells and the skins agree there. Points that
         # refinement adds are offset from the surface point under them by the columns' interpolated length
         # (thinning included), then pushed clear of the rest of the surface, as the layers' offset is.
         col = along_columns(base, layers, offset, depth)
-        if normals is None:
+        if refined.normals is None:
             return col
         length = W @ np.linalg.norm(col - base, axis=1)
-        q = projected + length[:, None] * normals
+        q = refined.projected + length[:, None] * refined.normals
         q[:nb] = col
         return _pushed(surface, q, length, nb)
 
@@ -311,10 +347,9 @@ def _pushed(surface: Surface, q: np.ndarray, length: np.ndarray, keep: int, roun
 
 def _walls(faces: np.ndarray, n: int) -> np.ndarray:
     """(w, 3) int: side walls along the boundary edges, joining node i to node i + n."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    a, b = e[counts[inv.ravel()] == 1].T
+    _, face_edges, counts = edge_table(faces)
+    once = counts[face_edges] == 1
+    a, b = faces[once], np.roll(faces, -1, axis=1)[once]
     # Each boundary edge a->b of the far face's winding; the near face runs it b->a.
     return np.concatenate([np.stack([a, b, b + n], 1), np.stack([a, b + n, a + n], 1)])
 
@@ -397,10 +432,9 @@ def planar_regions(vertices: np.ndarray, faces: np.ndarray, tolerance: float) ->
         if len(idx) == 1:  # most regions of a curved skin: the triangle is its own outline
             out.append((n[idx[0]], vertices[tri[0, 0]], [tri[0]], int(piece[idx[0]]), tri))
             continue
-        de = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-        k = np.sort(de, axis=1)
-        _, inv, cnt = np.unique(k, axis=0, return_inverse=True, return_counts=True)
-        rim = de[cnt[inv.ravel()] == 1]
+        _, face_edges, cnt = edge_table(tri)
+        once = cnt[face_edges] == 1
+        rim = np.stack([tri[once], np.roll(tri, -1, axis=1)[once]], axis=1)
         if np.bincount(rim[:, 0]).max() > 1:
             # The region touches itself at a vertex: its outline is no simple loop, so keep its triangles apart.
             out += [(n[i], vertices[faces[i, 0]], [faces[i]], int(piece[i]), faces[i : i + 1]) for i in idx.tolist()]

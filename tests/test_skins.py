@@ -12,7 +12,7 @@ import trimesh
 
 from cqcell.config import Config
 from cqcell.pipeline import run
-from cqcell.skin import _refine, along_columns, drain_points, planar_regions, slab_mesh
+from cqcell.skin import _refine, along_columns, drain_points, planar_regions, refine, slab_mesh
 from cqcell.surface.topology import Surface
 
 from .conftest import admesh_fields, grid_tris, write_binary_stl
@@ -123,7 +123,8 @@ def test_slab_of_a_curved_surface_follows_it_and_is_closed():
     if np.dot(np.cross(pts[q[1]] - pts[q[0]], pts[q[2]] - pts[q[0]]), inward[q[0]]) < 0:
         quads = quads[:, ::-1]  # wound towards the layer, as the pipeline winds them
     layers = [pts + 3.0 * inward]
-    slab = slab_mesh(surf, pts, layers, 3.0, [quads, np.zeros((0, 3), np.int64)], 0.0, 1.0, 2)
+    refined = refine(surf, pts, [quads, np.zeros((0, 3), np.int64)], 0.0, most=2)  # two splits
+    slab = slab_mesh(surf, refined, pts, layers, 3.0, 0.0, 1.0)
     assert slab.is_watertight and slab.volume > 0
     exact = 0.5 * np.pi * (R**2 - (R - 1.0) ** 2) * H
     assert slab.volume == pytest.approx(exact, rel=2e-3)
