@@ -377,9 +377,6 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
         with _timed(report, "skins"):
             skinned = prepare_skins(res)
         pieces = skinned.bodies  # the skins join every piece of a body's lattice
-        from .sandwich import seam_directions
-
-        seams = seam_directions(res.surface, g, res.skins)
     report["lattice"]["pieces"] = pieces
     with_nodes = cfg.nodes is NodeMode.SPHERE
     if not cfg.stl_only:
@@ -390,10 +387,15 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
 
             res.pending_step_check = start_checker()
 
+        if skinned is not None:
+            from .sandwich import seam_directions
+
+            seams = seam_directions(res.surface, g, res.skins)
         with _timed(report, "brep"):
             fused = fuse_lattice(
                 g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, cfg.workers, progress, layout, bodies=lattice_n, seams=seams
             )
+        lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
         if skinned is not None:
             with _timed(report, "brep_skins"):
                 fused = skinned.brep(fused)
@@ -406,7 +408,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
             "seconds_glue": fused.seconds_glue,
             "glue_mode": fused.glue_mode,
             "cavities_filled": fused.cavities_filled,
-            "relative_density": fused.volume / report["lattice"]["cell_volume"],
+            "relative_density": lattice_volume / report["lattice"]["cell_volume"],
         }
         if stage is not None:
             from .cad.export import write_step
@@ -433,18 +435,18 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
             "layers meet); powder or resin stays trapped there: a smaller --cell-size or --offset avoids it",
             check.cavities,
         )
+    report["lattice"]["relative_density_measured"] = check.volume / report["lattice"]["cell_volume"]
     if skinned is not None:
         from .mesh_out.stl import check_mesh
 
-        lattice_volume = check.volume
+        lattice_mesh_volume = check.volume
         with _timed(report, "stl_skins"):
             mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
         check = check_mesh(mesh, pieces)
-        report["skins"] = skinned.report(lattice_volume, check.volume, cfg.material, cfg.units.value)
+        report["skins"] = skinned.report(lattice_mesh_volume, check.volume, cfg.material, cfg.units.value)
     report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))} | how
     res.stl_check = check
     res.stl_mesh = mesh
-    report["lattice"]["relative_density_measured"] = check.volume / report["lattice"]["cell_volume"]
     if res.solid is not None:
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
 
