@@ -44,13 +44,13 @@ def register_workplane_plugin() -> None:
     _register()
 
 
-def sweep(surface, cell_size: float, offset: float, diameters, **options):
-    """Yield one result per strut diameter from one mesh; see :func:`cqcell.sweep.sweep`.
+def sweep(surface, cell_size, offset: float, diameters, **options):
+    """Yield ``(point, result)`` per point of cell size(s) x ``cell`` name(s) x diameters; see :func:`cqcell.study.sweep`.
 
     ``progress=True`` shows a progress bar; cqcell's warnings arrive as
     :class:`CqcellWarning` and its errors name keyword arguments.
     """
-    from .sweep import sweep as _sweep
+    from .study import sweep as _sweep
 
     return _sweep(surface, cell_size=cell_size, offset=offset, diameters=diameters, **options)
 

@@ -37,7 +37,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         "closed parts get the layer inside, open surfaces along their normals",
     )
     g = p.add_argument_group("surface mesh")
-    g.add_argument("--cell-size", type=float, metavar="L", help="target element side length, in model units (required)")
+    if sweep:
+        g.add_argument(
+            "--cell-size", metavar="L[,L...]", help="cell sizes to sweep, a comma list or start:stop:count, model units (required)"
+        )
+    else:
+        g.add_argument("--cell-size", type=float, metavar="L", help="target element side length, in model units (required)")
     g.add_argument(
         "--angle-criterion",
         type=float,
@@ -100,7 +105,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     )
     o.add_argument("--max-cells", type=int, metavar="N", help="refuse jobs estimated above N cells (default 100000)")
     lt = p.add_argument_group("lattice")
-    lt.add_argument("--cell", metavar="NAME", help="unit cell template (default thesis; 'cqcell cells' lists them)")
+    if sweep:
+        lt.add_argument(
+            "--cell", metavar="NAME[,NAME...]", help="unit cells to sweep, a comma list (default thesis; 'cqcell cells' lists them)"
+        )
+    else:
+        lt.add_argument("--cell", metavar="NAME", help="unit cell template (default thesis; 'cqcell cells' lists them)")
     lt.add_argument("--templates", metavar="DIR", help="extra folder of template .toml files")
     if sweep:
         lt.add_argument(
@@ -129,7 +139,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
     out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
     out.add_argument("--segments", type=int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
-    out.add_argument("--workers", type=int, metavar="N", help="worker processes for the B-rep fuse (default 2)")
+    out.add_argument("--workers", type=int, metavar="N", help="worker processes of the embedded dask cluster (default one per core)")
+    out.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run tasks on this dask scheduler, e.g. tcp://host:8786 (default $CQCELL_SCHEDULER, else embedded)",
+    )
     fe = p.add_argument_group("finite elements")
     fe.add_argument("--fem", action="store_true", default=None, help="write lattice_beams.inp (beams) and cells.inp (C3D8/C3D6)")
     fe.add_argument("--solve", action="store_true", default=None, help="with --fem: run CalculiX ccx and write fem.json")
@@ -204,6 +219,7 @@ _FLAG_TO_FIELD = {
     "stl_only": "stl_only",
     "segments": "segments",
     "workers": "workers",
+    "scheduler": "scheduler",
     "fem": "fem",
     "solve": "solve",
     "material": "material",
@@ -237,8 +253,8 @@ def config_from_args(args: argparse.Namespace, skip: tuple[str, ...] = ()) -> Co
         raise InputError(f"bad parameter: {exc}") from None
 
 
-def parse_sweep(text: str) -> list[float]:
-    """``a:b:n`` (n values from a to b) or ``d1,d2,...``."""
+def parse_sweep(text: str, flag: str = "--strut-diameter") -> list[float]:
+    """``a:b:n`` (n values from a to b) or ``v1,v2,...``, every value positive."""
     try:
         if ":" in text:
             a, b, n = text.split(":")
@@ -246,9 +262,9 @@ def parse_sweep(text: str) -> list[float]:
         else:
             values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise InputError(f"--strut-diameter '{text}': write start:stop:count (e.g. 0.01:0.03:5) or a comma list") from None
+        raise InputError(f"{flag} '{text}': write start:stop:count (e.g. 0.5:1.5:5) or a comma list") from None
     if not values or any(not v > 0 for v in values):
-        raise InputError(f"--strut-diameter '{text}': every diameter must be positive")
+        raise InputError(f"{flag} '{text}': every value must be positive")
     return values
 
 
@@ -315,14 +331,24 @@ def _cmd_job(args, until) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import sweep_to_folder
+    from .study import grid, sweep_to_folder
 
     diameters = parse_sweep(args.strut_diameter)
+    sizes = parse_sweep(args.cell_size, "--cell-size") if args.cell_size is not None else None
+    cells = [c.strip() for c in args.cell.split(",") if c.strip()] if args.cell is not None else None
+    if cells == []:
+        raise InputError(f"--cell '{args.cell}': give one or more cell names, e.g. bcc,octet")
+    args.cell_size = sizes[0] if sizes else None
+    args.cell = cells[0] if cells else None
     cfg = config_from_args(args, skip=("strut_diameter",))
-    rows = sweep_to_folder(args.surface, cfg, diameters, args.out, progress=_progress())
+    points = grid(sizes or [cfg.cell_size], cells or [cfg.cell], diameters)
+    rows = sweep_to_folder(args.surface, cfg, points, args.out, progress=_progress())
     if not args.quiet:
         for r in rows:
-            print(f"d={r['strut_diameter']:.6g}: volume {r['volume']:.6g}, relative density {r['relative_density']:.4f} -> {r['stl']}")
+            print(
+                f"L={r['cell_size']:.6g} {r['cell']} d={r['strut_diameter']:.6g}: volume {r['volume']:.6g}, "
+                f"relative density {r['relative_density']:.4f}, {r['seconds']:.1f} s -> {r['stl']}"
+            )
     return 0
 
 

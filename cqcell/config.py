@@ -142,8 +142,12 @@ class Config:
         Skip the B-rep: STL and 3MF only.
     segments : int
         Sides of each strut's polygon in the STL.
-    workers : int
-        Worker processes for the B-rep's boolean hubs.
+    workers : int or None
+        Worker processes of the embedded dask cluster (default one per
+        core); 1 runs everything in this process.
+    scheduler : str or None
+        Address of a running dask scheduler (``tcp://host:8786``) to run
+        tasks on instead; default ``CQCELL_SCHEDULER`` or the embedded cluster.
     fem : bool
         Write the beam and cell models for CalculiX.
     solve : bool
@@ -198,7 +202,8 @@ class Config:
     max_cells: int = 100_000
     stl_only: bool = False
     segments: int = 24
-    workers: int = 2
+    workers: int | None = None
+    scheduler: str | None = None
     fem: bool = False
     solve: bool = False
     material: str = "ti6al4v"
@@ -250,7 +255,7 @@ class Config:
             raise InputError("--max-cells must be at least 1")
         if self.segments < 6:
             raise InputError("--segments must be at least 6")
-        if self.workers < 1:
+        if self.workers is not None and self.workers < 1:
             raise InputError("--workers must be at least 1")
         for name in ("skin", "inner_skin", "drain_holes"):
             value = getattr(self, name)

@@ -21,6 +21,7 @@ import numpy as np
 
 from .cells import Cells, build_cells
 from .config import Config, NodeMode
+from .engine import Engine
 from .errors import InputError, ResourceError
 from .inputs import Prepared, prepare
 from .mesh.build import SurfaceMesh, build_surface_mesh, without_elements
@@ -63,7 +64,7 @@ class Result:
     solid: object | None = None  # cqcell.cad.fuse.FuseResult
     stl_mesh: object | None = None  # trimesh.Trimesh
     stl_check: object | None = None  # cqcell.mesh_out.stl.MeshCheck of stl_mesh
-    pending_step_check: object | None = None  # cqcell.cad.stepcheck.PendingCheck of a written lattice.step
+    pending_step_check: object | None = None  # cqcell.engine.Pending: the re-import check of a written lattice.step
     report: dict = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
     prepared: Prepared | None = None
@@ -358,13 +359,18 @@ def hub_layout_of(res: Result):
     return hub_layout(g.nodes, g.struts, g.radii_ends, res.config.nodes is NodeMode.SPHERE, res.config.node_scale)
 
 
-def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> None:
+def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine: Engine | None = None) -> None:
     """The fused B-rep (unless ``stl_only``), then the watertight STL with the mesh engine.
 
-    With a ``stage``, the STEP file is written as soon as the solid exists
-    and its re-import check starts in another process, overlapping the mesh
-    stage; :func:`write_outputs` collects the result.
+    Boolean hubs run as ``engine`` tasks (a local cluster of the config's
+    size for this stage when None). With a ``stage`` and an ``engine``, the
+    STEP file is written as soon as the solid exists and its re-import check
+    runs as a task, overlapping the mesh stage; :func:`write_outputs`
+    collects the result.
     """
+    if engine is None:
+        with Engine(res.config.scheduler, res.config.workers) as own:
+            return solid_stage(res, progress, None, own)
     cfg, g, report = res.config, res.graph, res.report
     _guard_memory(len(g.struts), cfg.stl_only, report)
     layout = hub_layout_of(res)
@@ -382,18 +388,13 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
 
-        if stage is not None:
-            from .cad.stepcheck import start_checker
-
-            res.pending_step_check = start_checker()
-
         if skinned is not None:
             from .sandwich import seam_directions
 
             seams = seam_directions(res.surface, g, res.skins)
         with _timed(report, "brep"):
             fused = fuse_lattice(
-                g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, cfg.workers, progress, layout, bodies=lattice_n, seams=seams
+                g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout, bodies=lattice_n, seams=seams
             )
         lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
         if skinned is not None:
@@ -415,7 +416,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
 
             with _timed(report, "write_step"):
                 write_step(fused.shape, stage.path("lattice.step"), cfg.units.value)
-            res.pending_step_check.submit(stage.path("lattice.step"), fused.volume, pieces)
+            res.pending_step_check = _start_step_check(engine, stage.path("lattice.step"), fused.volume, pieces, len(g.struts))
     from .mesh_out.stl import lattice_mesh
 
     with _timed(report, "stl"):
@@ -449,6 +450,20 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None) -> Non
     res.stl_mesh = mesh
     if res.solid is not None:
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
+
+
+_TASK_CHECK_STRUTS = 2000  # smaller files are checked here: starting workers would cost more than the overlap saves
+
+
+def _start_step_check(engine: Engine, path: Path, expected_volume: float, solids: int, struts: int):
+    """The STEP re-import check as an engine task, so that it overlaps the STL; here, later, when small."""
+    from .cad.tasks import step_check
+
+    if not engine.started and struts < _TASK_CHECK_STRUTS:
+        return engine.later(step_check, str(path), expected_volume, solids)
+    # A worker on another machine cannot read our staging folder: it gets the file's bytes.
+    source = path.read_bytes() if engine.remote else str(path)
+    return engine.submit(step_check, source, expected_volume, solids)
 
 
 def solve_density(res: Result, rho: float, iterations: int = 3) -> float:
@@ -604,7 +619,10 @@ def run(
         check_cell(cfg)
     stage = Staging(out_dir) if out_dir is not None else None
     res: Result | None = None
+    engine = Engine(cfg.scheduler, cfg.workers)
     try:
+        if engine.remote:
+            engine.client()  # an unreachable scheduler stops the run before any work
         report: dict = {"config": {k: (v.value if isinstance(v, Enum) else v) for k, v in cfg.__dict__.items()}}
         with _timed(report, "read"):
             prepared = prepare(surface_input, cfg)
@@ -614,7 +632,7 @@ def run(
             if cfg.target_density is not None and until is Stage.LATTICE:
                 solve_density(res, cfg.target_density)
         if until is Stage.LATTICE:
-            solid_stage(res, progress, stage)
+            solid_stage(res, progress, stage, engine)
         if stage is not None:
             write_outputs(res, stage, figures=figures)
             res.files = stage.commit()
@@ -625,3 +643,5 @@ def run(
         if stage is not None:
             stage.abort()
         raise
+    finally:
+        engine.close()

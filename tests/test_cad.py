@@ -12,6 +12,7 @@ from OCP.TopAbs import TopAbs_SOLID
 from cqcell.cad.export import check_step, write_step
 from cqcell.cad.fuse import fuse_lattice
 from cqcell.cad.solids import count, is_valid, volume
+from cqcell.engine import Engine
 from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, lattice_mesh, write_mesh
 from cqcell.truss.diameter import assign_radii
 from cqcell.truss.graph import build_graph
@@ -34,7 +35,7 @@ def _graph(name, n=1, d=0.08):
 @pytest.mark.parametrize("name", sorted(load_library()))
 def test_single_cell_of_every_template_fuses_to_one_valid_solid(name):
     g = _graph(name)
-    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends)
     from OCP.TopAbs import TopAbs_SOLID
 
     from cqcell.cad.solids import count, is_valid
@@ -47,7 +48,8 @@ def test_single_cell_of_every_template_fuses_to_one_valid_solid(name):
 
 def test_step_round_trip_and_stl_checks(tmp_path):
     g = _graph("thesis", n=2)
-    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=2)
+    with Engine(workers=2) as engine:
+        res = fuse_lattice(g.nodes, g.struts, g.radii_ends, engine=engine)
     step = tmp_path / "l.step"
     write_step(res.shape, step, "mm")
     assert "SI_UNIT(.MILLI.,.METRE.)" in step.read_text(errors="ignore")
@@ -196,7 +198,7 @@ def test_target_density_is_met_by_the_measured_mesh(tmp_path):
 
 def test_nodes_none_still_fuses_one_solid():
     g = _graph("bcc", n=1, d=0.1)
-    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, with_nodes=False, workers=1)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, with_nodes=False)
     from OCP.TopAbs import TopAbs_SOLID
 
     from cqcell.cad.solids import count, is_valid
@@ -276,7 +278,7 @@ def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_pat
     import json
 
     from cqcell.cad.export import read_step, write_step
-    from cqcell.cad.fuse import _build_hub, _fused_hub, _hub_parts
+    from cqcell.cad.fuse import _fused_hub, _hub_parts, build_hub
     from cqcell.cad.seams import reads_back, seam_broken
 
     from .conftest import DATA
@@ -287,7 +289,7 @@ def test_a_hub_whose_sphere_seam_runs_through_holes_reads_back_from_step(tmp_pat
     plain = _fused_hub(_hub_parts(spheres, stubs, -1), 0.0)
     assert plain is not None and is_valid(plain) and seam_broken(plain)
     assert not reads_back(plain)
-    hub = _build_hub(spheres, stubs, 1e-6)
+    hub = build_hub(spheres, stubs, 1e-6)
     write_step(hub, tmp_path / "hub.step")
     back = read_step(tmp_path / "hub.step")
     assert count(back, TopAbs_SOLID) == 1 and is_valid(back)

@@ -240,11 +240,11 @@ def test_sweep_writes_one_stl_per_diameter(tmp_path):
     out = tmp_path / "sw"
     assert main(["sweep", str(stl), *SMALL, "--cell", "bcc", "--strut-diameter", "0.03:0.06:3", "--stl-only", "--out", str(out), "-q"]) == 0
     rows = (out / "sweep.csv").read_text().splitlines()
-    assert rows[0] == "strut_diameter,volume,relative_density,surface_area,struts,nodes,step,stl"
+    assert rows[0].split(",")[:5] == ["cell_size", "cell", "strut_diameter", "volume", "relative_density"]
     assert len(rows) == 4
-    dens = [float(r.split(",")[2]) for r in rows[1:]]
+    dens = [float(r.split(",")[4]) for r in rows[1:]]
     assert dens == sorted(dens) and dens[0] > 0
-    assert (out / "sweep.png").stat().st_size > 1000
+    assert (out / "sweep_strut_diameter.png").stat().st_size > 1000
     assert len(list(out.glob("lattice_d*.stl"))) == 3
 
 
@@ -295,25 +295,44 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path):
-    # Interrupt the demo while its hub workers run: exit 130, one line on
-    # stderr and no traceback, no output file, no worker left behind.
+def _descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        kids = _children(todo.pop())
+        out += kids
+        todo += kids
+    return out
+
+
+@pytest.mark.parametrize("group", [False, True], ids=["process", "terminal"])
+def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path, group):
+    # Interrupt the demo while its dask workers build hubs: exit 130, one line
+    # on stderr and no traceback, no output file, no process left behind.
+    # A terminal's Ctrl-C reaches the whole process group, workers included.
     out = tmp_path / "demo"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cqcell", "demo", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "cqcell", "demo", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
     workers: list[int] = []
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
-        workers = [c for c in _children(proc.pid) if "hubworker" in open(f"/proc/{c}/cmdline").read()]
-        if workers:
+        workers = [c for c in _descendants(proc.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()]
+        if len(workers) >= 2:
             break
         time.sleep(0.2)
-    assert workers, "the demo never started its hub workers"
-    proc.send_signal(signal.SIGINT)
+    assert workers, "the demo never started its workers"
+    time.sleep(3)  # the workers are building hubs
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists() or not any(out.iterdir())
-    time.sleep(0.5)
-    assert not [w for w in workers if os.path.exists(f"/proc/{w}") and "hubworker" in open(f"/proc/{w}/cmdline").read()]
+    time.sleep(1)
+    assert not [w for w in workers if os.path.exists(f"/proc/{w}")]

@@ -37,7 +37,7 @@ def test_star_has_the_exact_union_volume(k, r_leaf):
     # With six struts no seam path runs between the centre's holes, so the
     # centre is a boolean hub glued to the leaves at the cut discs.
     nodes, struts, radii = _star(k, 0.06, r_leaf)
-    res = fuse_lattice(nodes, struts, radii, workers=1)
+    res = fuse_lattice(nodes, struts, radii)
     if k == 3:
         assert res.direct_nodes == 4 and res.hubs == 0 and res.glue_mode == "none"
     else:
@@ -55,8 +55,8 @@ def test_star_has_the_exact_union_volume(k, r_leaf):
 @pytest.mark.parametrize("name", ["bcc", "thesis", "octet"])
 def test_direct_and_boolean_hubs_give_the_same_solid(name):
     g = _graph(name, n=2)
-    a = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
-    b = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1, direct=False)
+    a = fuse_lattice(g.nodes, g.struts, g.radii_ends)
+    b = fuse_lattice(g.nodes, g.struts, g.radii_ends, direct=False)
     assert a.direct_nodes > 0 and b.direct_nodes == 0
     for r in (a, b):
         assert count(r.shape, TopAbs_SOLID) == 1 and is_valid(r.shape)
@@ -82,9 +82,9 @@ def test_a_node_rejected_face_by_face_is_built_by_boolean(monkeypatch):
 
     monkeypatch.setattr(direct, "_sphere", reject_first)
     g = _graph("bcc", n=2)
-    a = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    a = fuse_lattice(g.nodes, g.struts, g.radii_ends)
     monkeypatch.setattr(direct, "_sphere", real)
-    b = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    b = fuse_lattice(g.nodes, g.struts, g.radii_ends)
     assert a.direct_nodes == b.direct_nodes - 1 and a.hubs == b.hubs + 1
     assert count(a.shape, TopAbs_SOLID) == 1 and is_valid(a.shape)
     assert a.volume == pytest.approx(b.volume, rel=1e-6)
@@ -93,7 +93,7 @@ def test_a_node_rejected_face_by_face_is_built_by_boolean(monkeypatch):
 def test_progress_counts_nodes_and_hubs_up_to_the_total():
     g = _graph("thesis", n=2)
     calls: list[tuple[int, int]] = []
-    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1, progress=lambda d, t: calls.append((d, t)))
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, progress=lambda d, t: calls.append((d, t)))
     done = [d for d, _ in calls]
     assert done == sorted(done) and calls[-1][0] == calls[-1][1] == res.direct_nodes + res.hubs
 
@@ -106,7 +106,7 @@ def test_a_kernel_exception_in_the_face_by_face_build_falls_back_to_boolean_hubs
 
     monkeypatch.setattr(fuse, "direct_solids", broken)
     g = _graph("bcc", n=2)
-    res = fuse_lattice(g.nodes, g.struts, g.radii_ends, workers=1)
+    res = fuse_lattice(g.nodes, g.struts, g.radii_ends)
     assert res.direct_nodes == 0 and count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
     assert "building every hub by boolean" in caplog.text and "kernel said no" in caplog.text
 
@@ -126,11 +126,11 @@ _DIAMOND_HUB = (
 
 
 def test_a_hub_with_large_holes_fuses_with_a_pole_inside_a_hole():
-    from cqcell.cad.fuse import _build_hub
+    from cqcell.cad.fuse import build_hub
 
     spheres = [(np.array(c), r) for c, r in _DIAMOND_HUB[0]]
     stubs = [(np.array(m), np.array(e), 0.021, 0.021) for m, e in _DIAMOND_HUB[1]]
-    hub = _build_hub(spheres, stubs, 1.5e-7)
+    hub = build_hub(spheres, stubs, 1.5e-7)
     assert count(hub, TopAbs_SOLID) == 1 and is_valid(hub)
 
 

@@ -24,20 +24,12 @@ directly built part does not fuse, every node is built as a hub instead.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import pickle
-import signal
-import subprocess
-import sys
-import tempfile
-import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from OCP.BinTools import BinTools
 from OCP.BOPAlgo import BOPAlgo_GlueFull, BOPAlgo_GlueShift
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
 from OCP.TopAbs import TopAbs_SOLID
@@ -49,7 +41,6 @@ from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import material_seam_frame, reads_back, seam_broken
 from .solids import (
-    compound,
     count,
     is_valid,
     node_solid,
@@ -57,7 +48,6 @@ from .solids import (
     seam_clearance,
     sphere_frame,
     strut_solid,
-    subshapes,
     volume,
     without_cavities,
 )
@@ -170,7 +160,7 @@ def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float) -> TopoDS_Shape | None:
     return hub
 
 
-def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
+def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """Fuse one hub, validating the result.
 
     OCCT's multi-argument fuse is occasionally sensitive to the last bits of
@@ -206,17 +196,10 @@ def _build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     raise CadError(f"a node hub near ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) did not fuse into one valid solid")
 
 
-def build_hubs_to_file(jobs, fuzzy: float, path: str, tick=None) -> int:
-    """Build hubs (in a worker) and write them as one compound to ``path``; ``tick()`` after each hub."""
+def serial_kernel() -> None:
+    """OCCT's own threads off in this process: a worker that builds hubs is itself the parallelism."""
     global _PARALLEL
     _PARALLEL = False
-    hubs = []
-    for sp, st in jobs:
-        hubs.append(_build_hub(sp, st, fuzzy))
-        if tick:
-            tick()
-    BinTools.Write_s(compound(hubs), path)
-    return len(hubs)
 
 
 def fuse_lattice(
@@ -225,7 +208,7 @@ def fuse_lattice(
     radii_ends: np.ndarray,
     with_nodes: bool = True,
     node_scale: float = 1.3,
-    workers: int | None = None,
+    engine=None,
     progress=None,
     layout: HubLayout | None = None,
     direct: bool = True,
@@ -244,8 +227,9 @@ def fuse_lattice(
         Spheres at the nodes (``--nodes sphere``).
     node_scale : float
         Smallest sphere radius over the largest strut radius at the node.
-    workers : int or None
-        Worker processes; all cores when None.
+    engine : cqcell.engine.Engine or None
+        Where the boolean hubs are built, as tasks of a few dozen hubs
+        each; None builds them here, one after another.
     progress : callable or None
         Called as ``progress(done, total)`` while nodes and hubs are built.
     layout : HubLayout or None
@@ -273,12 +257,12 @@ def fuse_lattice(
         prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
         frames = sphere_frames(struts, u, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN), prefer)
     try:
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, workers, progress, bodies, seams)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams)
     except CadError as exc:
         if not frames:
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, workers, progress, bodies, seams)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams)
 
 
 def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, seams: dict | None = None) -> list:
@@ -305,7 +289,7 @@ def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.n
 
 
 def _fuse(
-    nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, workers, progress, bodies: int = 1, seams=None
+    nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, engine, progress, bodies: int = 1, seams=None
 ) -> FuseResult:
     """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
@@ -317,7 +301,7 @@ def _fuse(
         clean[list(frames)] = True
         jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams)
         total = len(jobs) + len(frames)
-        pool = _HubPool(jobs, fuzzy, workers)
+        batch = _Hubs(engine, jobs, fuzzy)
         try:
             done_direct = 0
             if frames:
@@ -326,7 +310,7 @@ def _fuse(
                     nonlocal done_direct
                     done_direct = k
                     if progress:
-                        progress(done_direct + pool.done(), total)
+                        progress(done_direct + batch.hubs_done(), total)
 
                 try:
                     part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, frames, tick)
@@ -336,12 +320,12 @@ def _fuse(
                     log.info("%d node(s) rejected face by face; building them by boolean", len(part.failed))
                     for v in part.failed:
                         del frames[v]
-                    pool.stop()
+                    batch.cancel()
                     continue
                 direct_part = part.solids
-            hubs = pool.wait(lambda d: progress(done_direct + d, total) if progress else None)
+            hubs = batch.wait(lambda d: progress(done_direct + d, total) if progress else None)
         except BaseException:
-            pool.stop()
+            batch.cancel()
             raise
         break
     else:
@@ -376,109 +360,51 @@ def _fuse(
     return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames), filled)
 
 
-@contextlib.contextmanager
-def _no_interrupt():
-    """SIGINT held back in the main thread while the block runs; a Ctrl-C meanwhile is delivered after it."""
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+_MIN_TASK_HUBS = 64  # fewer hubs are built here: a worker's start and OCCT import cost about 3 s
 
 
-class _HubPool:
-    """Hubs built by boolean, here for small jobs, else in clean worker subprocesses started at once.
+class _Hubs:
+    """Boolean hubs being built: as engine tasks in chunks, or here at :meth:`wait`."""
 
-    Workers are fresh interpreters (``python -m cqcell.cad.hubworker``): a
-    forked child would inherit the thread pools of the mesh engine and OCCT
-    and can deadlock, and ``spawn`` re-imports the caller's ``__main__``
-    (stdin scripts, CQ-editor). There is one long-lived worker per core:
-    starting an interpreter with OCCT costs about 2 s. Each appends a byte
-    per hub to a tick file for the progress bar. The caller builds the
-    direct part meanwhile.
-    """
-
-    def __init__(self, jobs, fuzzy: float, workers: int | None) -> None:
-        self.jobs, self.fuzzy = jobs, fuzzy
-        workers = workers or os.cpu_count() or 1
-        self.running: dict[int, subprocess.Popen] = {}
-        self.tmp = None
-        self.chunks: list = []
-        if workers <= 1 or len(jobs) < 64:
+    def __init__(self, engine, jobs: list, fuzzy: float) -> None:
+        self.jobs, self.fuzzy, self.batch, self.chunks = jobs, fuzzy, None, []
+        if engine is None or engine.serial or len(jobs) < _MIN_TASK_HUBS:
             return
-        n_chunks = min(len(jobs), workers)
-        self.chunks = [jobs[i::n_chunks] for i in range(n_chunks)]
-        self.tmp = tempfile.TemporaryDirectory(prefix="cqcell-hubs-")
-        try:
-            for i, chunk in enumerate(self.chunks):
-                job = self._path(f"job{i}.pkl")
-                with open(job, "wb") as fh:
-                    pickle.dump((chunk, fuzzy), fh, protocol=pickle.HIGHEST_PROTOCOL)
-                with _no_interrupt():
-                    # A Ctrl-C between the worker's start and its registration would leave it running.
-                    self.running[i] = subprocess.Popen(
-                        [sys.executable, "-m", "cqcell.cad.hubworker", job, self._path(f"hubs{i}.bin"), self._path(f"ticks{i}")],
-                        stdout=subprocess.DEVNULL,
-                        stderr=subprocess.PIPE,
-                    )
-        except BaseException:
-            # Ctrl-C while the workers start: the caller never gets the pool, so stop the ones already running here.
-            self.stop()
-            raise
+        from .tasks import hub_chunk
 
-    def _path(self, name: str) -> str:
-        return os.path.join(self.tmp.name, name)
+        # A few chunks per worker balance uneven hubs and move the progress bar; order is kept, so the
+        # glued solid does not depend on how many workers built it.
+        n = min(len(jobs), 4 * engine.nworkers(), max(1, len(jobs) // 8))
+        bounds = np.linspace(0, len(jobs), n + 1).astype(int)
+        self.chunks = [jobs[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self.batch = engine.start_map(hub_chunk, self.chunks, fuzzy=fuzzy)
 
-    def done(self) -> int:
-        """Hubs finished so far in the workers."""
-        if self.tmp is None:
+    def hubs_done(self) -> int:
+        if self.batch is None:
             return 0
-        n = 0
-        for i, chunk in enumerate(self.chunks):
-            if i not in self.running:
-                n += len(chunk)
-            elif os.path.exists(self._path(f"ticks{i}")):
-                n += os.path.getsize(self._path(f"ticks{i}"))
-        return n
+        return sum(len(c) for c, f in zip(self.chunks, self.batch.futures, strict=True) if f.done())
 
     def wait(self, progress=None) -> list[TopoDS_Shape]:
-        """All hubs; ``progress(done)`` while waiting."""
-        if self.tmp is None:
+        """Every hub, in job order; ``progress(done)`` while waiting."""
+        if self.batch is None:
             out = []
-            for i, (sp, st) in enumerate(self.jobs):
-                out.append(_build_hub(sp, st, self.fuzzy))
+            for sp, st in self.jobs:
+                out.append(build_hub(sp, st, self.fuzzy))
                 if progress:
-                    progress(i + 1)
+                    progress(len(out))
             return out
-        while self.running:
-            time.sleep(0.1)
-            for i, proc in list(self.running.items()):
-                if proc.poll() is None:
-                    continue
-                del self.running[i]
-                err = proc.stderr.read().decode(errors="replace").strip().splitlines()
-                if proc.returncode != 0:
-                    self.stop()
-                    raise CadError(err[-1] if err else f"a hub worker failed (status {proc.returncode})")
-            if progress:
-                progress(self.done())
-        hubs: list[TopoDS_Shape] = []
-        for i in range(len(self.chunks)):
-            shape = TopoDS_Shape()
-            BinTools.Read_s(shape, self._path(f"hubs{i}.bin"))
-            hubs.extend(subshapes(shape, TopAbs_SOLID))
-        self.stop()
-        return hubs
+        from .tasks import hubs_from_bytes
 
-    def stop(self) -> None:
-        """Kill any running worker and remove the job files."""
-        for proc in self.running.values():
-            proc.kill()
-            proc.wait()
-        self.running.clear()
-        if self.tmp is not None:
-            self.tmp.cleanup()
-            self.tmp = None
+        done = 0
+
+        def tick(i, _):
+            nonlocal done
+            done += len(self.chunks[i])
+            if progress:
+                progress(done)
+
+        return [h for data in self.batch.wait(tick) for h in hubs_from_bytes(data)]
+
+    def cancel(self) -> None:
+        if self.batch is not None:
+            self.batch.cancel()

@@ -162,19 +162,44 @@ def histograms_png(mesh, offset_points: np.ndarray, cell_size: float, distance: 
     plt.close(fig)
 
 
-def sweep_plot(rows: list[dict], path) -> None:
-    d = [r["strut_diameter"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), dpi=130)
-    ax.plot(d, [r["relative_density"] for r in rows], "o-", color="#252525", label="relative density")
-    ax.set_xlabel("strut diameter")
-    ax.set_ylabel("relative density")
-    ax2 = ax.twinx()
-    ax2.plot(d, [r["volume"] for r in rows], "s--", color="#969696", label="volume")
-    ax2.set_ylabel("volume")
-    fig.legend(loc="upper left", bbox_to_anchor=(0.12, 0.88))
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+_SWEEP_AXES = {"cell_size": "cell size", "cell": "cell", "strut_diameter": "strut diameter"}
+
+
+def sweep_plots(rows: list[dict], parameters: list[str], out_dir) -> list[Path]:
+    """``sweep_<parameter>.png`` per swept parameter: relative density (and stiffness, when solved) against it.
+
+    One line per combination of the other parameters; ``cell`` is categorical.
+    """
+    paths = []
+    for name in parameters:
+        others = [k for k in _SWEEP_AXES if k != name]
+        series: dict[tuple, list[dict]] = {}
+        for r in rows:
+            series.setdefault(tuple(r[k] for k in others), []).append(r)
+        values = list(dict.fromkeys(r[name] for r in rows))
+        x_of = (lambda v: values.index(v)) if name == "cell" else float
+        stiff = any(r.get("stiffness") not in (None, "") for r in rows)
+        fig, axes = plt.subplots(1, 2 if stiff else 1, figsize=(11 if stiff else 6.5, 4.5), dpi=130, squeeze=False)
+        for key, rs in series.items():
+            label = ", ".join(f"{_SWEEP_AXES[k]} {v:g}" if isinstance(v, float) else str(v) for k, v in zip(others, key)) or None
+            xs = [x_of(r[name]) for r in rs]
+            axes[0][0].plot(xs, [r["relative_density"] for r in rs], "o-", label=label)
+            if stiff:
+                axes[0][1].plot(xs, [r["stiffness"] for r in rs], "s-", label=label)
+        for ax, ylabel in zip(axes[0], ["relative density", "stiffness (force / length)"]):
+            ax.set_xlabel(_SWEEP_AXES[name])
+            ax.set_ylabel(ylabel)
+            if name == "cell":
+                ax.set_xticks(range(len(values)), values)
+            ax.grid(alpha=0.3)
+        if len(series) > 1:
+            axes[0][0].legend(fontsize=7)
+        fig.tight_layout()
+        p = Path(out_dir) / f"sweep_{name}.png"
+        fig.savefig(p)
+        plt.close(fig)
+        paths.append(p)
+    return paths
 
 
 def write_figures(res, out_dir) -> list[Path]:

@@ -1,0 +1,60 @@
+"""Tasks that workers run: shapes come back as BRep bytes.
+
+Workers import this module when they start (the engine's preload), so that
+OCCT is loaded while the main process is still meshing.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+
+from OCP.BinTools import BinTools
+from OCP.TopAbs import TopAbs_SOLID
+from OCP.TopoDS import TopoDS_Shape
+
+from . import fuse
+from .export import check_step
+from .solids import compound, subshapes
+
+
+def to_bytes(shape: TopoDS_Shape) -> bytes:
+    """``shape`` in OCCT's binary BRep format."""
+    buf = io.BytesIO()
+    BinTools.Write_s(shape, buf)
+    return buf.getvalue()
+
+
+def from_bytes(data: bytes) -> TopoDS_Shape:
+    """The shape :func:`to_bytes` wrote."""
+    shape = TopoDS_Shape()
+    BinTools.Read_s(shape, io.BytesIO(data))
+    return shape
+
+
+def hub_chunk(jobs: list, fuzzy: float) -> bytes:
+    """Build ``jobs`` (spheres, stubs) as hubs, one after another, and return them as one compound's bytes.
+
+    OCCT's own threads stay off: the workers are the parallelism.
+    """
+    fuse.serial_kernel()
+    return to_bytes(compound([fuse.build_hub(sp, st, fuzzy) for sp, st in jobs]))
+
+
+def hubs_from_bytes(data: bytes) -> list[TopoDS_Shape]:
+    """The hub solids of one :func:`hub_chunk`, in build order."""
+    return subshapes(from_bytes(data), TopAbs_SOLID)
+
+
+def step_check(source: str | bytes, expected_volume: float, expected_solids: int) -> dict:
+    """:func:`check_step` of a STEP file's path, or of its bytes (a worker on another machine)."""
+    if isinstance(source, str):
+        return check_step(source, expected_volume, expected_solids=expected_solids)
+    fd, path = tempfile.mkstemp(suffix=".step", prefix="cqcell-check-")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(source)
+        return check_step(path, expected_volume, expected_solids=expected_solids)
+    finally:
+        os.unlink(path)

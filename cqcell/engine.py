@@ -1,0 +1,249 @@
+"""The execution engine: dask.distributed, embedded or on the user's own cluster.
+
+Independent work (hub booleans, the STEP re-import check, the points of a
+sweep) runs as tasks. Without ``scheduler`` the engine is an embedded
+``LocalCluster``: one spawned worker process per core, one thread each,
+started on first use and stopped with the engine. With ``scheduler`` (or
+``CQCELL_SCHEDULER``) it connects to a running scheduler and leaves the
+cluster running. One local worker means no cluster: tasks run here, in
+order, and give the same results.
+
+Workers are spawned, never forked: a forked child inherits the thread pools
+of OCCT and the mesh engine and can deadlock. Shapes travel as BRep bytes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from .errors import CadError, InputError
+
+log = logging.getLogger(__name__)
+
+SCHEDULER_ENV = "CQCELL_SCHEDULER"
+_PRELOAD = ("cqcell.workerinit",)
+
+
+@contextlib.contextmanager
+def _main_hidden() -> Iterator[None]:
+    """``__main__`` looks like an interactive session while workers spawn.
+
+    A spawned process re-imports the caller's main script, and a script
+    without an ``if __name__ == "__main__"`` guard would then start cqcell
+    again in every worker. Tasks are functions of cqcell's own modules, so the
+    workers never need the caller's script.
+    """
+    main = sys.modules.get("__main__")
+    if main is None or not hasattr(main, "__file__"):
+        yield
+        return
+    saved = {k: main.__dict__[k] for k in ("__file__", "__spec__") if k in main.__dict__}
+    main.__dict__.pop("__file__", None)
+    main.__spec__ = None
+    try:
+        yield
+    finally:
+        main.__dict__.update(saved)
+
+
+class Engine:
+    """Runs tasks on dask.distributed, or here when there is a single local worker.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        Address of a running scheduler (``tcp://host:8786``); None reads
+        ``CQCELL_SCHEDULER`` and otherwise embeds a local cluster.
+    workers : int or None
+        Size of the embedded cluster (default one worker per core); 1 runs
+        every task in this process.
+    """
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None) -> None:
+        self.address = scheduler or os.environ.get(SCHEDULER_ENV) or None
+        self.size = int(workers or os.cpu_count() or 1)
+        self._client = None
+        self._cluster = None
+        self._lock = threading.Lock()
+
+    @classmethod
+    def here(cls) -> Engine:
+        """An engine that runs every task in this process, whatever ``CQCELL_SCHEDULER`` says (inside a task)."""
+        e = cls(workers=1)
+        e.address = None
+        return e
+
+    @property
+    def serial(self) -> bool:
+        """True when tasks run in this process, in order."""
+        return self.address is None and self.size <= 1
+
+    @property
+    def remote(self) -> bool:
+        """True on a user's cluster: workers may not see this machine's files."""
+        return self.address is not None
+
+    @property
+    def started(self) -> bool:
+        return self._client is not None
+
+    def client(self):
+        """The dask client, connecting or starting the local cluster on first use."""
+        with self._lock:
+            if self._client is None:
+                self._client = self._connect()
+            return self._client
+
+    def _connect(self):
+        from distributed import Client, LocalCluster
+
+        if self.address is not None:
+            try:
+                return Client(self.address, timeout="20s", set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise InputError(
+                    f"no dask scheduler answers at {self.address} ({type(exc).__name__}); start one with "
+                    f"'dask scheduler', or unset {SCHEDULER_ENV} and leave out --scheduler to run on this machine"
+                ) from None
+        with _main_hidden():
+            self._cluster = LocalCluster(
+                n_workers=self.size,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",  # any free port: two runs at once must not clash
+                silence_logs=logging.ERROR,
+                preload=list(_PRELOAD),
+            )
+        client = Client(self._cluster, set_as_default=False)
+        log.info("started a local dask cluster of %d worker(s); dashboard %s", self.size, client.dashboard_link)
+        return client
+
+    def nworkers(self) -> int:
+        """Workers available to tasks (1 when serial)."""
+        if self.serial:
+            return 1
+        return max(1, len(self.client().scheduler_info(n_workers=-1)["workers"]))
+
+    def map(self, fn: Callable, items: Sequence, progress: Callable[[int, Any], None] | None = None, **kwargs) -> list:
+        """``[fn(item, **kwargs) for item in items]`` as tasks, results in the order of ``items``; see :class:`Batch`."""
+        return self.start_map(fn, items, **kwargs).wait(progress)
+
+    def start_map(self, fn: Callable, items: Sequence, **kwargs) -> Batch:
+        """Send ``fn(item, **kwargs)`` for every item and return at once; a serial engine runs them at :meth:`Batch.wait`."""
+        if self.serial or not items:
+            return Batch(None, [], (fn, list(items), kwargs), len(items))
+        client = self.client()
+        return Batch(client, client.map(fn, list(items), pure=False, **kwargs), None, len(items))
+
+    def submit(self, fn: Callable, *args, **kwargs) -> Pending:
+        """``fn(*args, **kwargs)`` as one task, collected by :meth:`Pending.result`; serial engines run it then."""
+        if self.serial:
+            return self.later(fn, *args, **kwargs)
+        client = self.client()
+        return Pending(client, client.submit(fn, *args, pure=False, **kwargs))
+
+    def share(self, obj):
+        """``obj`` sent to the workers once, for many tasks to take as an argument; itself when serial."""
+        if self.serial:
+            return obj
+        return self.client().scatter(obj, hash=False)
+
+    def later(self, fn: Callable, *args, **kwargs) -> Pending:
+        """``fn(*args, **kwargs)`` run here when its result is asked for: work too small to send."""
+        return Pending(None, lambda: fn(*args, **kwargs))
+
+    def close(self) -> None:
+        """Stop the embedded cluster; a user's cluster keeps running."""
+        with self._lock:
+            client, cluster = self._client, self._cluster
+            self._client = self._cluster = None
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.close(timeout=10)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=10)
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class Batch:
+    """Tasks sent by :meth:`Engine.start_map`."""
+
+    def __init__(self, client, futures: list, run_here: tuple | None, n: int) -> None:
+        self._client, self.futures, self._run_here, self.n = client, futures, run_here, n
+
+    def done(self) -> int:
+        """Tasks finished so far."""
+        return sum(f.done() for f in self.futures)
+
+    def wait(self, progress: Callable[[int, Any], None] | None = None) -> list:
+        """Every result, in the order sent; ``progress(i, result)`` as task i finishes (in finishing order)."""
+        if self._client is None:
+            fn, items, kwargs = self._run_here
+            out = []
+            for i, item in enumerate(items):
+                out.append(fn(item, **kwargs))
+                if progress:
+                    progress(i, out[-1])
+            return out
+        from distributed import as_completed
+
+        index = {f.key: i for i, f in enumerate(self.futures)}
+        results: list = [None] * len(self.futures)
+        try:
+            for fut in as_completed(self.futures, loop=self._client.loop):
+                i = index[fut.key]
+                results[i] = _result(fut)
+                if progress:
+                    progress(i, results[i])
+        except BaseException:
+            self.cancel()
+            raise
+        return results
+
+    def cancel(self) -> None:
+        if self._client is not None and self.futures:
+            with contextlib.suppress(Exception):
+                self._client.cancel(self.futures)
+
+
+class Pending:
+    """One submitted task."""
+
+    def __init__(self, client, future) -> None:
+        self._client, self._future = client, future
+
+    def result(self):
+        if self._client is None:
+            return self._future()
+        try:
+            return _result(self._future)
+        except BaseException:
+            self.cancel()
+            raise
+
+    def cancel(self) -> None:
+        if self._client is not None:
+            with contextlib.suppress(Exception):
+                self._client.cancel([self._future])
+
+
+def _result(fut):
+    """A task's result; a worker that died (out of memory, killed) becomes a :class:`CadError`."""
+    from distributed import KilledWorker
+
+    try:
+        return fut.result()
+    except KilledWorker as exc:
+        raise CadError(f"a dask worker died while running {fut.key} ({exc}); it may have run out of memory") from None

@@ -1,0 +1,176 @@
+"""The dask engine: sweeps and hubs as tasks, on an embedded cluster, a separate cluster, or here, with the same results."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cqcell
+from cqcell.cli import main
+from cqcell.engine import Engine
+from cqcell.shapes import half_cylinder
+
+from .conftest import write_binary_stl
+
+SWEEP = ["--cell-size", "0.35,0.5", "--offset", "0.3", "--cell", "bcc,thesis", "--angle-criterion", "1.0", "--sample-length", "0.1"]
+
+
+@pytest.fixture(scope="module")
+def cylinder(tmp_path_factory) -> Path:
+    return write_binary_stl(tmp_path_factory.mktemp("engine") / "half_cylinder.stl", half_cylinder())
+
+
+def _rows(out: Path) -> list[dict]:
+    with open(out / "sweep.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _dask(*args: str) -> list[str]:
+    exe = shutil.which("dask")
+    return [exe, *args] if exe else [sys.executable, "-m", "dask", *args]
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A scheduler and a worker with two processes, started the way the README says, as separate processes."""
+    folder = tmp_path_factory.mktemp("cluster")
+    sched_file = folder / "scheduler.json"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    procs = [
+        subprocess.Popen(
+            _dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0", "--scheduler-file", str(sched_file)),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+    ]
+    deadline = time.monotonic() + 60
+    while not sched_file.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    address = json.loads(sched_file.read_text())["address"]
+    procs.append(
+        subprocess.Popen(
+            _dask("worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+    )
+    from distributed import Client
+
+    with Client(address, timeout="30s") as client:
+        client.wait_for_workers(2, timeout=60)
+        workers = set(client.scheduler_info(n_workers=-1)["workers"])
+    yield address, workers
+    for p in reversed(procs):
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_a_sweep_grid_on_a_separate_cluster_matches_the_embedded_and_the_serial_run(cylinder, cluster, tmp_path):
+    address, cluster_workers = cluster
+    runs = {}
+    for name, extra in (("cluster", ["--scheduler", address]), ("embedded", []), ("serial", ["--workers", "1"])):
+        out = tmp_path / name
+        argv = ["sweep", str(cylinder), *SWEEP, "--strut-diameter", "0.03,0.05", "--stl-only", "--out", str(out), "-q", *extra]
+        assert main(argv) == 0, name
+        runs[name] = out
+    rows = {name: _rows(out) for name, out in runs.items()}
+    # 2 cell sizes x 2 cells x 2 diameters, in grid order, with one plot per swept parameter.
+    assert len(rows["cluster"]) == 8
+    assert [(r["cell_size"], r["cell"], r["strut_diameter"]) for r in rows["cluster"]][:3] == [
+        ("0.35", "bcc", "0.03"),
+        ("0.35", "bcc", "0.05"),
+        ("0.35", "thesis", "0.03"),
+    ]
+    for p in ("cell_size", "cell", "strut_diameter"):
+        assert (runs["cluster"] / f"sweep_{p}.png").stat().st_size > 1000
+    # The tasks ran on the separate cluster's workers, on more than one of them.
+    ran_on = {r["worker"] for r in rows["cluster"]}
+    assert ran_on <= cluster_workers and len(ran_on) == 2
+    assert {r["worker"] for r in rows["serial"]} == {"main"}
+    # Same files, byte for byte, and the same measured volumes, wherever they were built.
+    for r in rows["cluster"]:
+        stl = r["stl"]
+        assert (runs["cluster"] / stl).read_bytes() == (runs["embedded"] / stl).read_bytes() == (runs["serial"] / stl).read_bytes()
+    assert [r["volume"] for r in rows["cluster"]] == [r["volume"] for r in rows["embedded"]] == [r["volume"] for r in rows["serial"]]
+    # Denser with thicker struts, less dense with larger cells.
+    vol = {(r["cell_size"], r["cell"], r["strut_diameter"]): float(r["relative_density"]) for r in rows["cluster"]}
+    for L in ("0.35", "0.5"):
+        for c in ("bcc", "thesis"):
+            assert vol[(L, c, "0.05")] > vol[(L, c, "0.03")] > 0
+    assert vol[("0.5", "thesis", "0.03")] < vol[("0.35", "thesis", "0.03")]
+
+
+def test_a_brep_sweep_point_on_the_cluster_has_the_step_volume_of_a_serial_run(cylinder, cluster, tmp_path):
+    address, _ = cluster
+    vols = {}
+    for name, extra in (("cluster", ["--scheduler", address]), ("serial", ["--workers", "1"])):
+        out = tmp_path / name
+        argv = ["sweep", str(cylinder), "--cell-size", "0.5", "--offset", "0.3", "--cell", "bcc", "--angle-criterion", "1.0"]
+        argv += ["--sample-length", "0.1", "--strut-diameter", "0.04", "--out", str(out), "-q", *extra]
+        assert main(argv) == 0
+        (row,) = _rows(out)
+        from cqcell.cad.export import check_step
+
+        chk = check_step(out / row["step"], float(row["volume"]))
+        assert chk["ok"] and chk["solids"] == 1, chk
+        vols[name] = chk["volume"]
+    assert vols["cluster"] == pytest.approx(vols["serial"], rel=1e-9)
+
+
+def test_hubs_built_as_tasks_glue_to_the_solid_built_here(monkeypatch):
+    # Every hub goes to the workers in chunks; the glued solid must not depend on it.
+    from cqcell.cad import fuse
+    from cqcell.config import Config
+    from cqcell.pipeline import graph_stage, mesh_stage, prepare
+
+    cfg = Config(cell_size=0.5, offset=0.4, cell="octet", angle_criterion=1.0, sample_length=0.1, strut_diameter=0.05)
+    res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
+    graph_stage(res)
+    g = res.graph
+    here = fuse.fuse_lattice(g.nodes, g.struts, g.radii_ends)
+    assert here.hubs > 8
+    monkeypatch.setattr(fuse, "_MIN_TASK_HUBS", 1)
+    with Engine(workers=2) as engine:
+        tasks = fuse.fuse_lattice(g.nodes, g.struts, g.radii_ends, engine=engine)
+        assert engine.started
+    assert tasks.hubs == here.hubs and tasks.direct_nodes == here.direct_nodes
+    assert tasks.volume == pytest.approx(here.volume, rel=1e-12)
+
+
+def test_the_api_sweep_yields_points_in_grid_order_with_their_solids():
+    points = []
+    for point, res in cqcell.sweep(
+        half_cylinder(), cell_size=[0.5], offset=0.3, diameters=[0.03, 0.05], cell=["bcc"], angle_criterion=1.0, sample_length=0.1
+    ):
+        points.append(point)
+        assert res.solid is not None and res.solid.volume > 0
+        assert np.allclose(2 * res.graph.radii, point.strut_diameter)
+        assert res.stl_check.ok
+    assert [p.strut_diameter for p in points] == [0.03, 0.05]
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(cylinder, tmp_path, capsys):
+    argv = ["run", str(cylinder), "--cell-size", "0.5", "--offset", "0.3", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]
+    argv += ["--angle-criterion", "1.0", "--sample-length", "0.1"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: no dask scheduler answers at tcp://127.0.0.1:9"), err
+    assert "--scheduler" not in err[0].split(";", 1)[1] or "leave out --scheduler" in err[0]
+    assert not (tmp_path / "o").exists()
