@@ -158,6 +158,16 @@ class Engine:
         """``fn(*args, **kwargs)`` run here when its result is asked for: work too small to send."""
         return Pending(None, lambda: fn(*args, **kwargs))
 
+    def peak_memory_mb(self) -> dict:
+        """Peak resident memory of this process and of every worker the engine has started or reached, in MB."""
+        out = {"main": _peak_rss_mb()}
+        if self._client is not None:
+            with contextlib.suppress(Exception):
+                peaks = self._client.run(_peak_rss_mb)
+                out["workers"] = {addr: round(mb, 1) for addr, mb in sorted(peaks.items())}
+        out["main"] = round(out["main"], 1)
+        return out
+
     def close(self) -> None:
         """Stop the embedded cluster; a user's cluster keeps running."""
         with self._lock:
@@ -237,6 +247,12 @@ class Pending:
         if self._client is not None:
             with contextlib.suppress(Exception):
                 self._client.cancel([self._future])
+
+
+def _peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KB on Linux
 
 
 def _result(fut):

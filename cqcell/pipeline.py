@@ -407,6 +407,8 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             "direct_nodes": fused.direct_nodes,
             "seconds_hubs": fused.seconds_hubs,
             "seconds_glue": fused.seconds_glue,
+            "seconds_direct": fused.seconds_direct,
+            "hub_task_seconds": list(fused.task_seconds),
             "glue_mode": fused.glue_mode,
             "cavities_filled": fused.cavities_filled,
             "relative_density": lattice_volume / report["lattice"]["cell_volume"],
@@ -420,7 +422,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     from .mesh_out.stl import lattice_mesh
 
     with _timed(report, "stl"):
-        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n)
+        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine)
     check = how.pop("check")
     if how.get("cavities_filled"):
         log.warning(
@@ -524,7 +526,12 @@ class Staging:
 
 
 def write_outputs(
-    res: Result, stage: Staging, stl_name: str = "lattice.stl", step_name: str = "lattice.step", figures: bool = False
+    res: Result,
+    stage: Staging,
+    stl_name: str = "lattice.stl",
+    step_name: str = "lattice.step",
+    figures: bool = False,
+    engine: Engine | None = None,
 ) -> None:
     """Write every file of the stages that ran, each verified first; the STEP check is collected last, as it may still run."""
     cfg, mesh = res.config, res.mesh
@@ -597,6 +604,8 @@ def write_outputs(
             raise ExportError(
                 f"{step_name} did not re-import as {res.report['lattice']['pieces']} valid solid(s) of the same volume ({chk})"
             )
+    if engine is not None:
+        res.report["memory_peak_mb"] = engine.peak_memory_mb()
     files.write_json(stage.path("report.json"), res.report)
     if figures:
         from .report.html import write_report
@@ -634,7 +643,7 @@ def run(
         if until is Stage.LATTICE:
             solid_stage(res, progress, stage, engine)
         if stage is not None:
-            write_outputs(res, stage, figures=figures)
+            write_outputs(res, stage, figures=figures, engine=engine)
             res.files = stage.commit()
         return res
     except BaseException:

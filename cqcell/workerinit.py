@@ -3,7 +3,6 @@
 A terminal's Ctrl-C reaches every process of the group: the workers ignore
 it, and the main process stops them when it stops. Their connection chatter
 at shutdown is silenced; a task's error reaches the caller as an exception.
-OCCT is imported here, while the main process is still meshing.
 """
 
 from __future__ import annotations
@@ -15,7 +14,6 @@ import signal
 def dask_setup(worker) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
-    import cqcell.cad.tasks  # noqa: F401
 
 
 def dask_teardown(worker) -> None:

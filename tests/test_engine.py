@@ -174,3 +174,24 @@ def test_an_unreachable_scheduler_is_a_clear_error(cylinder, tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("error: no dask scheduler answers at tcp://127.0.0.1:9"), err
     assert "--scheduler" not in err[0].split(";", 1)[1] or "leave out --scheduler" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
+    from cqcell.config import Config
+    from cqcell.mesh_out import stitch
+    from cqcell.mesh_out.stl import lattice_mesh
+    from cqcell.pipeline import graph_stage, hub_layout_of, mesh_stage, prepare
+
+    cfg = Config(cell_size=0.5, offset=0.4, cell="thesis", angle_criterion=1.0, sample_length=0.1, strut_diameter=0.05)
+    res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
+    graph_stage(res)
+    g = res.graph
+    layout = hub_layout_of(res)
+    here, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True)
+    assert how["method"] == "stitched" and how["union_hubs"] > 8
+    monkeypatch.setattr(stitch, "_MIN_TASK_HUBS", 1)
+    with Engine(workers=2) as engine:
+        tasks, how2 = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True, engine=engine)
+        assert engine.started
+    assert how2["union_hubs"] == how["union_hubs"]
+    assert np.array_equal(here.vertices, tasks.vertices) and np.array_equal(here.faces, tasks.faces)

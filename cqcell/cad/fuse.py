@@ -65,6 +65,8 @@ class FuseResult:
     glue_mode: str
     direct_nodes: int = 0
     cavities_filled: int = 0
+    seconds_direct: float = 0.0  # the face-by-face nodes, built here while the hub tasks run
+    task_seconds: tuple[float, ...] = ()  # each hub task's own duration, on its worker
 
 
 _PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
@@ -296,6 +298,7 @@ def _fuse(
     t0 = time.perf_counter()
     frames = dict(frames)
     direct_part: list[TopoDS_Shape] = []
+    t_direct = 0.0
     for _ in range(3):
         clean = np.zeros(len(nodes), dtype=bool)
         clean[list(frames)] = True
@@ -323,6 +326,7 @@ def _fuse(
                     batch.cancel()
                     continue
                 direct_part = part.solids
+            t_direct = time.perf_counter() - t0
             hubs = batch.wait(lambda d: progress(done_direct + d, total) if progress else None)
         except BaseException:
             batch.cancel()
@@ -357,7 +361,7 @@ def _fuse(
     else:
         filled = 0
     t2 = time.perf_counter()
-    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames), filled)
+    return FuseResult(shape, volume(shape), t1 - t0, t2 - t1, len(hubs), mode, len(frames), filled, t_direct, batch.task_seconds)
 
 
 _MIN_TASK_HUBS = 64  # fewer hubs are built here: a worker's start and OCCT import cost about 3 s
@@ -368,6 +372,7 @@ class _Hubs:
 
     def __init__(self, engine, jobs: list, fuzzy: float) -> None:
         self.jobs, self.fuzzy, self.batch, self.chunks = jobs, fuzzy, None, []
+        self.task_seconds: tuple[float, ...] = ()
         if engine is None or engine.serial or len(jobs) < _MIN_TASK_HUBS:
             return
         from .tasks import hub_chunk
@@ -403,7 +408,9 @@ class _Hubs:
             if progress:
                 progress(done)
 
-        return [h for data in self.batch.wait(tick) for h in hubs_from_bytes(data)]
+        results = self.batch.wait(tick)
+        self.task_seconds = tuple(round(sec, 4) for _, sec in results)
+        return [h for data, _ in results for h in hubs_from_bytes(data)]
 
     def cancel(self) -> None:
         if self.batch is not None:

@@ -1,14 +1,11 @@
-"""Tasks that workers run: shapes come back as BRep bytes.
-
-Workers import this module when they start (the engine's preload), so that
-OCCT is loaded while the main process is still meshing.
-"""
+"""Tasks that workers run on shapes: shapes come back as BRep bytes."""
 
 from __future__ import annotations
 
 import io
 import os
 import tempfile
+import time
 
 from OCP.BinTools import BinTools
 from OCP.TopAbs import TopAbs_SOLID
@@ -33,13 +30,15 @@ def from_bytes(data: bytes) -> TopoDS_Shape:
     return shape
 
 
-def hub_chunk(jobs: list, fuzzy: float) -> bytes:
-    """Build ``jobs`` (spheres, stubs) as hubs, one after another, and return them as one compound's bytes.
+def hub_chunk(jobs: list, fuzzy: float) -> tuple[bytes, float]:
+    """Build ``jobs`` (spheres, stubs) as hubs, one after another: one compound's bytes, and the seconds it took.
 
     OCCT's own threads stay off: the workers are the parallelism.
     """
+    t0 = time.perf_counter()
     fuse.serial_kernel()
-    return to_bytes(compound([fuse.build_hub(sp, st, fuzzy) for sp, st in jobs]))
+    data = to_bytes(compound([fuse.build_hub(sp, st, fuzzy) for sp, st in jobs]))
+    return data, time.perf_counter() - t0
 
 
 def hubs_from_bytes(data: bytes) -> list[TopoDS_Shape]:

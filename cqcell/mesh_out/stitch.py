@@ -80,7 +80,7 @@ class _Builder:
 
 
 def stitched_lattice(
-    nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, with_nodes: bool, segments: int = 24
+    nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, with_nodes: bool, segments: int = 24, engine=None
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Vertices and triangles of the lattice surface.
 
@@ -94,6 +94,8 @@ def stitched_lattice(
     with_nodes : bool
     segments : int
         Sides of each strut's polygon.
+    engine : cqcell.engine.Engine or None
+        Where the hub unions run, in chunks, once there are enough; None: here.
 
     Returns
     -------
@@ -127,7 +129,9 @@ def stitched_lattice(
     for _ in range(8):
         split = layout.split(struts)
         try:
-            v, f, stats = _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions)
+            v, f, stats = _assemble(
+                nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine
+            )
             return v, f, stats | {"struts_merged_into_hubs": merged_struts}
         except _NodeFailed as exc:
             clean[exc.nodes] = False  # build them as unions instead
@@ -157,7 +161,7 @@ class _HubFailed(Exception):
         self.struts = struts
 
 
-def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions):
+def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine=None):
     mesh = _Builder()
     rho_m = k * layout.r_M
     m = len(struts)
@@ -175,6 +179,9 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
     cut_pts[sel] = layout.M[sel, None, :] + rho_m[sel, None, None] * circle[sel]
     cut_ring[sel] = mesh.add_vertices(cut_pts[sel].reshape(-1, 3)).reshape(-1, n)
     ring_xyz = np.vstack(mesh.blocks) if mesh.blocks else np.zeros((0, 3))
+    # Hub unions go to the workers first; the hulls are built here meanwhile.
+    by_hub = _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k)
+    unions_done = _start_unions(engine, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n)
 
     # Tubes between the two rings each strut shows outside its hubs.
     start = np.where(clean[struts[:, 0], None], end_ring[:, 0], cut_ring)
@@ -224,11 +231,12 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
         glob = np.r_[ring_idx.ravel(), sample_idx]
         mesh.faces.append(glob[tri])
 
+    unions_done()  # kept for a retry, whose unchanged hubs are not united again
     if failed:
         raise _NodeFailed(failed)
     # Every other hub: a manifold union of its spheres and half-struts, joined at the cut rings.
     first_union_face = sum(len(f) for f in mesh.faces)
-    hubs = _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n, unions)
+    hubs = _stitch_hubs(mesh, struts, layout, by_hub, cut_ring, cut_pts, rho_m, unions)
     stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": hubs, "first_union_face": first_union_face}
     return mesh.arrays() + (stats,)
 
@@ -247,17 +255,12 @@ def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:
     return m3.Manifold(m3.Mesh64(vert_properties=v.astype(np.float64), tri_verts=tri))
 
 
-def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, cut_ring, cut_pts, rho_m, k, n, unions: dict) -> int:
-    """Add every hub that has a node not built as a hull; returns how many. ``unions`` caches each hub's union by its pieces."""
+def _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k) -> dict[int, dict]:
+    """Every hub with a node not built as a hull: its nodes, half-struts (strut, sign, start, radius) and whole struts."""
     used = np.unique(struts)
     hubs_of = layout.labels
-    complex_nodes = used[~clean[used]]
-    if len(complex_nodes) == 0:
-        return 0
-    sphere = m3.Manifold.sphere(1.0, n)
-    s_scale = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)
     by_hub: dict[int, dict] = {}
-    for v in complex_nodes.tolist():
+    for v in used[~clean[used]].tolist():
         by_hub.setdefault(int(hubs_of[v]), {"nodes": [], "stubs": [], "whole": []})["nodes"].append(v)
     for s in range(len(struts)):
         a, b = int(struts[s, 0]), int(struts[s, 1])
@@ -269,31 +272,73 @@ def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, c
         for v, sign, start, r_start in ((a, 1.0, layout.A[s], layout.r_A[s]), (b, -1.0, layout.B[s], layout.r_B[s])):
             if not clean[v]:
                 by_hub[int(hubs_of[v])]["stubs"].append((s, sign, start, r_start))
+    return by_hub
+
+
+def _hub_key(hub: dict) -> tuple:
+    return (tuple(hub["nodes"]), tuple(s for s, *_ in hub["stubs"]), tuple(hub["whole"]))
+
+
+def _hub_spec(hub: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k) -> tuple[list, list]:
+    """What one hub's union needs, as plain arrays: spheres (centre (3,), radius) and prisms (ring0 (n, 3), ring1 (n, 3))."""
+    spheres = [(nodes[v], float(layout.R[v])) for v in hub["nodes"]] if layout.R.any() else []
+    prisms = []
+    for s, sign, start, r_start in hub["stubs"]:
+        ring_s = start + k * r_start * circle[s]
+        prisms.append((ring_s, cut_pts[s]) if sign > 0 else (cut_pts[s], ring_s))
+    for s in hub["whole"]:
+        a, b = struts[s]
+        prisms.append((nodes[a] + k * radii_ends[s, 0] * circle[s], nodes[b] + k * radii_ends[s, 1] * circle[s]))
+    return spheres, prisms
+
+
+def unite_hubs(specs: list[tuple[list, list]], segments: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The manifold union of each hub's spheres and prisms: vertices (v, 3) float and triangles (t, 3) int; an engine task."""
+    sphere = m3.Manifold.sphere(1.0, segments)
+    s_scale = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)  # the polyhedron has the sphere's volume
+    out = []
+    for spheres, prisms in specs:
+        parts = [sphere.scale([s_scale * r] * 3).translate(np.asarray(c).tolist()) for c, r in spheres]
+        parts += [_prism(r0, r1) for r0, r1 in prisms]
+        m = m3.Manifold.batch_boolean(parts, m3.OpType.Add).to_mesh64()
+        out.append((np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts, dtype=np.int64)))
+    return out
+
+
+_MIN_TASK_HUBS = 256  # fewer unions are computed here: they take about 30 ms each, a worker's start about 2 s
+
+
+def _start_unions(engine, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n):
+    """Send the unions of the hubs not in ``unions`` to the engine's workers; a callable that stores them in ``unions`` when done."""
+    missing = [(key, hub) for hub in by_hub.values() if (key := _hub_key(hub)) not in unions]
+    specs = [_hub_spec(hub, nodes, struts, radii_ends, layout, circle, cut_pts, k) for _, hub in missing]
+    keys = [key for key, _ in missing]
+    if engine is None or engine.serial or len(specs) < _MIN_TASK_HUBS:
+        return lambda: unions.update(zip(keys, unite_hubs(specs, n), strict=True))
+    # Chunks of neighbouring hubs (the graph's node order follows the cells), a few per worker.
+    parts = min(len(specs) // 32, 4 * engine.nworkers())
+    bounds = np.linspace(0, len(specs), parts + 1).astype(int)
+    batch = engine.start_map(unite_hubs, [specs[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)], segments=n)
+
+    def finish():
+        try:
+            unions.update(zip(keys, [u for chunk in batch.wait() for u in chunk], strict=True))
+        except BaseException:
+            batch.cancel()
+            raise
+
+    return finish
+
+
+def _stitch_hubs(mesh, struts, layout, by_hub: dict, cut_ring, cut_pts, rho_m, unions: dict) -> int:
+    """Add every hub's union to ``mesh``, its cut rings shared by index with the tubes; returns how many."""
     failed: list[int] = []
     for hub in by_hub.values():
-        key = (tuple(hub["nodes"]), tuple(s for s, *_ in hub["stubs"]), tuple(hub["whole"]))
-        parts = []
-        if layout.R.any() and key not in unions:
-            for v in hub["nodes"]:
-                r = s_scale * float(layout.R[v])
-                parts.append(sphere.scale([r, r, r]).translate(nodes[v].tolist()))
-        rings = []
-        before = len(failed)
-        for s, sign, start, r_start in hub["stubs"]:
-            ring_m = cut_pts[s]
-            ring_s = start + k * r_start * circle[s]
-            if key not in unions:
-                parts.append(_prism(ring_s, ring_m) if sign > 0 else _prism(ring_m, ring_s))
-            rings.append(s)
-        if key not in unions:
-            for s in hub["whole"]:
-                a, b = struts[s]
-                parts.append(_prism(nodes[a] + k * radii_ends[s, 0] * circle[s], nodes[b] + k * radii_ends[s, 1] * circle[s]))
-            out = m3.Manifold.batch_boolean(parts, m3.OpType.Add).to_mesh64()
-            unions[key] = (np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64))
-        V, T = unions[key]
+        V, T = unions[_hub_key(hub)]
+        rings = [s for s, *_ in hub["stubs"]]
         glob = np.full(len(V), -1, dtype=np.int64)
         ring_label = np.full(len(V), -1, dtype=np.int64)
+        before = len(failed)
         for s in rings:
             # The union keeps the cut ring's vertices bit for bit: find them among those on its circle.
             near = np.flatnonzero(row_norms(V - layout.M[s]) <= rho_m[s] * (1 + 1e-9))
@@ -307,8 +352,7 @@ def _union_hubs(mesh, nodes, struts, radii_ends, layout, clean, split, circle, c
         lab = ring_label[T]
         cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
         caps = np.bincount(lab[cap, 0], minlength=len(struts)) if cap.any() else np.zeros(len(struts), np.int64)
-        bad_caps = [s for s in rings if caps[s] != n - 2 and s not in failed]
-        failed.extend(bad_caps)  # a cut ring cap was re-triangulated in the union
+        failed.extend(s for s in rings if caps[s] != cut_pts.shape[1] - 2 and s not in failed)  # a cut ring cap was re-triangulated
         if len(failed) > before:
             continue
         T = T[~cap]

@@ -61,6 +61,7 @@ def lattice_mesh(
     with_nodes: bool,
     segments: int = 24,
     bodies: int = 1,
+    engine=None,
 ) -> tuple[trimesh.Trimesh, dict]:
     """The checked, float32-safe lattice mesh: stitched, or one batch union if stitching fails its checks.
 
@@ -74,6 +75,8 @@ def lattice_mesh(
     segments : int
     bodies : int
         Connected pieces the lattice has (one per input body, as a rule): the mesh must have as many shells.
+    engine : cqcell.engine.Engine or None
+        Where the hub unions run (:func:`stitched_lattice`).
 
     Returns
     -------
@@ -83,7 +86,7 @@ def lattice_mesh(
     """
     length = float(np.median(layout.length))
     try:
-        v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments)
+        v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments, engine)
         # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
         v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
         mesh = trimesh.Trimesh(v, f, process=False)
@@ -393,20 +396,32 @@ def _reader_normals(tri: np.ndarray) -> np.ndarray:
     return np.divide(n, norm, out=np.zeros_like(n), where=norm > 1e-12).astype(np.float32)
 
 
-def stl_bytes(vertices: np.ndarray, faces: np.ndarray, header: bytes = b"cqcell lattice") -> bytes:
-    """Binary STL whose facet normals are computed from the float32 vertices it stores.
+_STL_RECORD = np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+
+
+def write_stl(fh, vertices: np.ndarray, faces: np.ndarray, header: bytes = b"cqcell lattice", chunk: int = 1 << 20) -> None:
+    """Binary STL into the open file ``fh``, ``chunk`` facets at a time, with normals computed from the float32 vertices it stores.
 
     Normals from the float64 mesh disagree with the stored float32 corners on
     tiny facets, and slicers and admesh then "fix" them; computing them from
     the rounded corners, in float32 as readers do, leaves nothing to fix.
+    Writing in chunks keeps one chunk's records in memory, not a second copy
+    of every triangle.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float
+    faces : (f, 3) int
     """
     v = np.asarray(vertices, dtype=np.float32)
-    tri = np.stack([gather(v, faces[:, k]) for k in range(3)], axis=1)
-    n = _reader_normals(tri)
-    rec = np.zeros(len(faces), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
-    rec["n"] = n
-    rec["v"] = tri
-    return header.ljust(80, b" ")[:80] + np.uint32(len(faces)).tobytes() + rec.tobytes()
+    fh.write(header.ljust(80, b" ")[:80] + np.uint32(len(faces)).tobytes())
+    for a in range(0, len(faces), chunk):
+        f = faces[a : a + chunk]
+        tri = np.stack([gather(v, f[:, k]) for k in range(3)], axis=1)
+        rec = np.zeros(len(f), dtype=_STL_RECORD)
+        rec["n"] = _reader_normals(tri)
+        rec["v"] = tri
+        fh.write(rec.tobytes())
 
 
 def write_mesh(mesh: trimesh.Trimesh, path: str | os.PathLike, units: str = "mm", check: MeshCheck | None = None) -> None:
@@ -418,7 +433,8 @@ def write_mesh(mesh: trimesh.Trimesh, path: str | os.PathLike, units: str = "mm"
     tmp = path.with_name(f".{path.name}.tmp")
     kind = path.suffix.lower().lstrip(".")
     if kind == "stl":
-        tmp.write_bytes(stl_bytes(np.asarray(mesh.vertices), np.asarray(mesh.faces)))
+        with open(tmp, "wb") as fh:
+            write_stl(fh, np.asarray(mesh.vertices), np.asarray(mesh.faces))
     elif kind == "3mf":
         write_3mf(tmp, np.asarray(mesh.vertices), np.asarray(mesh.faces), units)
     else:
