@@ -8,11 +8,11 @@ Run from any folder: python benchmarks/scale.py [--parts sweep,lattice,large] [-
   built once in the main process (serial); each point is a task (parallel).
 * ``lattice``: the demo's lattice on 2 workers, split into what ran as
   tasks (hub chunks, the STEP check) and what ran in the main process.
-* Projections to 8, 32 and 128 workers come from the measured task times:
-  the serial part as measured, plus the longest-first schedule of the tasks
-  on n workers. They are projections, not measurements: they leave out the
-  network and the scheduler's overhead per task, which the 2-worker run
-  measures.
+* Projections to 8, 32 and 128 workers come from the task times measured
+  on 2 workers: the serial part as measured, plus the longest-first
+  schedule of the tasks on n workers. They are projections, not
+  measurements: they leave out the network and the scheduler's overhead
+  per task.
 * ``large``: one ``--stl-only`` run of about ``--struts`` struts: its time
   and the peak memory of each process.
 """
@@ -152,13 +152,15 @@ def main() -> int:
                 f"({100 * par / r['seconds']:.0f} % parallel)"
             )
         print(f"  speed-up 1 -> 2 workers: {one['seconds'] / two['seconds']:.2f}x; same volumes on both: {same}")
-        tasks = one["task_seconds"]
+        # Task times from the 2-worker run, where each task had one core: the serial run lends OCCT's
+        # parallel glue and checks the second core, which a worker of a full cluster does not have.
+        tasks = two["task_seconds"]
         serial = two["seconds"] - two["tasks_phase"]
-        overhead = max(0.0, two["tasks_phase"] - _schedule(tasks, 2))
         print(f"  model check: 2 workers projected {serial + _schedule(tasks, 2):.1f} s, measured {two['seconds']:.1f} s")
         for n in WORKERS:
             proj = serial + _schedule(tasks, n)
-            print(f"  PROJECTED on {n} workers: {proj:.1f} s (+ {overhead * 2 / n:.1f} s of task overhead at the 2-worker rate)")
+            bound = " (bounded by the longest point)" if n >= len(tasks) else ""
+            print(f"  PROJECTED on {n} workers: {proj:.1f} s, {two['seconds'] / proj:.1f}x the 2-worker run{bound}")
     if "lattice" in parts:
         r = _lattice()
         out["lattice"] = r

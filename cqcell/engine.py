@@ -101,6 +101,7 @@ class Engine:
             return self._client
 
     def _connect(self):
+        import dask
         from distributed import Client, LocalCluster
 
         if self.address is not None:
@@ -111,7 +112,9 @@ class Engine:
                     f"no dask scheduler answers at {self.address} ({type(exc).__name__}); start one with "
                     f"'dask scheduler', or unset {SCHEDULER_ENV} and leave out --scheduler to run on this machine"
                 ) from None
-        with _main_hidden():
+        # Dask's default worker environment (a low malloc trim threshold, one OpenMP thread) made manifold3d's
+        # unions 30 % slower in a worker than here (measured on 1,716 hubs); our tasks are short and allocation-heavy.
+        with _main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
             self._cluster = LocalCluster(
                 n_workers=self.size,
                 threads_per_worker=1,
@@ -128,6 +131,8 @@ class Engine:
         """Workers available to tasks (1 when serial)."""
         if self.serial:
             return 1
+        if self.address is None:
+            return self.size  # known without starting the cluster
         return max(1, len(self.client().scheduler_info(n_workers=-1)["workers"]))
 
     def map(self, fn: Callable, items: Sequence, progress: Callable[[int, Any], None] | None = None, **kwargs) -> list:

@@ -190,6 +190,7 @@ def test_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
     here, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True)
     assert how["method"] == "stitched" and how["union_hubs"] > 8
     monkeypatch.setattr(stitch, "_MIN_TASK_HUBS", 1)
+    monkeypatch.setattr(stitch, "_MIN_TASK_WORKERS", 2)
     with Engine(workers=2) as engine:
         tasks, how2 = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True, engine=engine)
         assert engine.started

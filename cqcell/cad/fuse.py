@@ -365,6 +365,8 @@ def _fuse(
 
 
 _MIN_TASK_HUBS = 64  # fewer hubs are built here: a worker's start and OCCT import cost about 3 s
+_HUBS_PER_TASK = 6  # a task's overhead is milliseconds, a hub's boolean about 0.3 s
+_TASKS_PER_WORKER = 32
 
 
 class _Hubs:
@@ -377,17 +379,20 @@ class _Hubs:
             return
         from .tasks import hub_chunk
 
-        # A few chunks per worker balance uneven hubs and move the progress bar; order is kept, so the
-        # glued solid does not depend on how many workers built it.
-        n = min(len(jobs), 4 * engine.nworkers(), max(1, len(jobs) // 8))
+        # Small chunks, the costliest (most pieces) sent first, keep both workers busy to the end: 8 chunks of 36
+        # hubs left one worker idle for a sixth of the demo's hub time. Results come back in job order, so the
+        # glued solid does not depend on how many workers built it or in which order.
+        n = min(len(jobs), _TASKS_PER_WORKER * engine.nworkers(), max(1, len(jobs) // _HUBS_PER_TASK))
         bounds = np.linspace(0, len(jobs), n + 1).astype(int)
         self.chunks = [jobs[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-        self.batch = engine.start_map(hub_chunk, self.chunks, fuzzy=fuzzy)
+        cost = [sum(len(sp) + len(st) for sp, st in c) for c in self.chunks]
+        self.order = sorted(range(n), key=lambda i: -cost[i])
+        self.batch = engine.start_map(hub_chunk, [self.chunks[i] for i in self.order], fuzzy=fuzzy)
 
     def hubs_done(self) -> int:
         if self.batch is None:
             return 0
-        return sum(len(c) for c, f in zip(self.chunks, self.batch.futures, strict=True) if f.done())
+        return sum(len(self.chunks[i]) for i, f in zip(self.order, self.batch.futures, strict=True) if f.done())
 
     def wait(self, progress=None) -> list[TopoDS_Shape]:
         """Every hub, in job order; ``progress(done)`` while waiting."""
@@ -404,11 +409,14 @@ class _Hubs:
 
         def tick(i, _):
             nonlocal done
-            done += len(self.chunks[i])
+            done += len(self.chunks[self.order[i]])
             if progress:
                 progress(done)
 
-        results = self.batch.wait(tick)
+        sent = self.batch.wait(tick)
+        results = [None] * len(sent)
+        for i, r in zip(self.order, sent, strict=True):
+            results[i] = r
         self.task_seconds = tuple(round(sec, 4) for _, sec in results)
         return [h for data, _ in results for h in hubs_from_bytes(data)]
 

@@ -306,6 +306,9 @@ def unite_hubs(specs: list[tuple[list, list]], segments: int) -> list[tuple[np.n
 
 
 _MIN_TASK_HUBS = 256  # fewer unions are computed here: they take about 30 ms each, a worker's start about 2 s
+# manifold3d's unions already use a second core here, and the hulls run here meanwhile: on 2 cores, 2 workers
+# gave no gain (23.0 s against 22.6 s for the STL of 10,800 struts with 1,716 union hubs).
+_MIN_TASK_WORKERS = 3
 
 
 def _start_unions(engine, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n):
@@ -313,7 +316,7 @@ def _start_unions(engine, by_hub: dict, unions: dict, nodes, struts, radii_ends,
     missing = [(key, hub) for hub in by_hub.values() if (key := _hub_key(hub)) not in unions]
     specs = [_hub_spec(hub, nodes, struts, radii_ends, layout, circle, cut_pts, k) for _, hub in missing]
     keys = [key for key, _ in missing]
-    if engine is None or engine.serial or len(specs) < _MIN_TASK_HUBS:
+    if engine is None or engine.serial or len(specs) < _MIN_TASK_HUBS or engine.nworkers() < _MIN_TASK_WORKERS:
         return lambda: unions.update(zip(keys, unite_hubs(specs, n), strict=True))
     # Chunks of neighbouring hubs (the graph's node order follows the cells), a few per worker.
     parts = min(len(specs) // 32, 4 * engine.nworkers())

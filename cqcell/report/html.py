@@ -87,6 +87,10 @@ def render(report: dict, figures: list[str]) -> str:
         parts.append("<h2>Bodies</h2>" + _table(rows, ("body", "kind", "side rule", "triangles", "area", "part volume")) + note)
     t = report.get("timings_s", {})
     parts.append("<h2>Stage timings</h2>" + _table([(k, f"{v:.3f} s") for k, v in t.items()], ("stage", "time")))
+    mem = report.get("memory_peak_mb")
+    if mem:
+        rows = [("main process", f"{mem['main']:,.0f} MB")] + [(f"worker {a}", f"{v:,.0f} MB") for a, v in mem.get("workers", {}).items()]
+        parts.append("<h2>Peak memory</h2>" + _table(rows, ("process", "peak resident memory")))
     if mesh:
         rows = [("Number of Quads", mesh["quads"]), ("Number of Tris", mesh["tris"]), ("Percentage Tris", f"{mesh['percent_tris']:.1f} %")]
         for title, key in (("Quad Skew (degrees)", "skew_deg"), ("Quad Aspect Ratio", "aspect_ratio"), ("Quad Side Length", "side")):
@@ -131,6 +135,8 @@ def render(report: dict, figures: list[str]) -> str:
             for k, v in sec.items():
                 if isinstance(v, dict):
                     flat += [(f"{k}: {kk}", _fmt(vv)) for kk, vv in v.items()]
+                elif isinstance(v, list):
+                    flat.append((k, f"{len(v)} values, sum {_fmt(float(sum(v)))}" if v else "none"))
                 else:
                     flat.append((k, _fmt(v)))
             parts.append(f"<h2>{title}</h2>" + _table(flat, ("quantity", "value")))
