@@ -345,10 +345,11 @@ def _cmd_sweep(args) -> int:
     rows = sweep_to_folder(args.surface, cfg, points, args.out, progress=_progress())
     if not args.quiet:
         for r in rows:
-            print(
-                f"L={r['cell_size']:.6g} {r['cell']} d={r['strut_diameter']:.6g}: volume {r['volume']:.6g}, "
-                f"relative density {r['relative_density']:.4f}, {r['seconds']:.1f} s -> {r['stl']}"
-            )
+            head = f"L={r['cell_size']:.6g} {r['cell']} d={r['strut_diameter']:.6g}"
+            if r["error"]:
+                print(f"{head}: not built (see sweep.csv)")
+                continue
+            print(f"{head}: volume {r['volume']:.6g}, relative density {r['relative_density']:.4f}, {r['seconds']:.1f} s -> {r['stl']}")
     return 0
 
 

@@ -36,7 +36,7 @@ from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
 from .truss.graph import LatticeGraph, build_graph, check_graph
 from .truss.hubs import pieces as lattice_pieces
-from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter, strut_distances
+from .truss.spacing import CROWDED_SHARE, GIVEN_SHARE, clearance, crowded_cells, default_candidates, default_diameter, strut_distances
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -255,8 +255,11 @@ def _graph(res: Result, template: Template) -> LatticeGraph:
     return without_skin_struts(g, res.skins) if res.skins is not None and res.skins.any else g
 
 
-def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None) -> None:
-    """Lattice graph, strut diameters (constant, graded or for a target density) and its checks."""
+def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None, swept: bool = False) -> None:
+    """Lattice graph, strut diameters (constant, graded or for a target density) and its checks.
+
+    ``swept``: the diameter is the thinnest of a sweep, which cannot be left out; errors say so.
+    """
     cfg = res.config
     report = res.report
     template = get_template(cfg.cell, cfg.templates)
@@ -269,7 +272,8 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     if grading is None and cfg.target_density is None:
         # A few distorted cells must not set the diameter of the whole lattice: leave them out.
         wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
-        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances)
+        share = GIVEN_SHARE if given is not None else CROWDED_SHARE
+        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances, share)
         if len(elements):
             g = _without_cells(res, template, elements, kept)
             distances = strut_distances(g.nodes, g.struts)
@@ -293,7 +297,11 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         elif cfg.target_density is not None:
             advice = f"use a --target-density below {cfg.target_density * (0.9 * spacing / dmax) ** 2:.3g}"
         else:
-            advice = f"use --strut-diameter below {spacing:.3g}, or leave it out to get the largest that fits"
+            advice = (
+                f"sweep --strut-diameter values below {spacing:.3g}"
+                if swept
+                else f"use --strut-diameter below {spacing:.3g}, or leave it out to get the largest that fits"
+            )
         raise InputError(
             f"a strut diameter of {dmax:.4g} fuses neighbouring struts into a blob (the closest struts that share no "
             f"node are {spacing:.4g} apart, near {at}); {advice}"

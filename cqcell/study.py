@@ -12,17 +12,23 @@ import copy
 import csv
 import io
 import itertools
+import logging
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
+
 from .config import Config
 from .diagnostics import api_diagnostics, progress_bar
 from .engine import Engine
+from .errors import InputError
 from .pipeline import Result, Staging, check_cell, graph_stage, mesh_stage, prepare, solid_stage
 from .truss.diameter import assign_radii
+
+log = logging.getLogger(__name__)
 
 
 class Point(NamedTuple):
@@ -45,6 +51,7 @@ class PointResult:
     step: bytes | None  # the STEP file (folder sweeps)
     brep: bytes | None  # the solid in OCCT's binary format (API sweeps)
     solid: object | None  # the FuseResult, its shape left out
+    error: str | None = None  # why the point could not be built (bad input for it); nothing else is set then
 
 
 #: Columns of sweep.csv: the point, then what was measured.
@@ -63,6 +70,7 @@ COLUMNS = (
     "worker",
     "step",
     "stl",
+    "error",
 )
 
 
@@ -81,23 +89,36 @@ def _label(p: Point, swept: set[str]) -> str:
     return "_".join(parts)
 
 
-def _graphs(surface, cfg: Config, points: list[Point]) -> Iterator[tuple[tuple[float, str], Result]]:
-    """One graph per (cell size, cell), checked against its largest diameter; one mesh per cell size."""
+def _graphs(surface, cfg: Config, points: list[Point]) -> Iterator[tuple[tuple[float, str], Result | str]]:
+    """One graph per (cell size, cell), or the reason it cannot be built; one mesh per cell size.
+
+    The graph's crowded cells are left out for the group's thinnest struts;
+    a thicker point that would fuse neighbouring struts fails on its own.
+    """
     by_size: dict[float, dict[str, float]] = {}
     for p in points:
-        by_size.setdefault(p.cell_size, {})
-        by_size[p.cell_size][p.cell] = max(by_size[p.cell_size].get(p.cell, 0.0), p.strut_diameter)
+        cells = by_size.setdefault(p.cell_size, {})
+        cells[p.cell] = min(cells.get(p.cell, np.inf), p.strut_diameter)
     prepared = None
     for L, cells in by_size.items():
         c = replace(cfg, cell_size=L)
         c.validate()
         prepared = prepare(surface, c) if prepared is None else prepared  # the input is read once
-        meshed = mesh_stage(prepared, c, {})
-        for name, dmax in cells.items():
+        try:
+            meshed = mesh_stage(prepared, c, {})
+        except InputError as exc:
+            for name in cells:
+                yield (L, name), str(exc)
+            continue
+        for name, dmin in cells.items():
             res = copy.copy(meshed)
             res.config = replace(c, cell=name)
             res.report = copy.deepcopy(meshed.report)
-            graph_stage(res, strut_diameter=dmax)
+            try:
+                graph_stage(res, strut_diameter=dmin, swept=True)
+            except InputError as exc:
+                yield (L, name), str(exc)
+                continue
             yield (L, name), res
 
 
@@ -106,7 +127,25 @@ def run_point(point: Point, base: Result, files: bool) -> PointResult:
 
     Runs as an engine task; ``base`` is never changed, as a worker may hold it for several points.
     """
+    try:
+        return _build_point(point, base, files)
+    except InputError as exc:
+        return _failed(point, str(exc))
+
+
+def _failed(point: Point, error: str) -> PointResult:
+    row = dict.fromkeys(COLUMNS, None) | point._asdict() | {"error": error}
+    return PointResult(point, row, {}, None, None, None, None, None, error)
+
+
+def _build_point(point: Point, base: Result, files: bool) -> PointResult:
     t0 = time.perf_counter()
+    spacing = base.report["lattice"]["largest_sensible_diameter"]
+    if point.strut_diameter >= spacing:
+        raise InputError(
+            f"a strut diameter of {point.strut_diameter:g} fuses neighbouring struts of the {point.cell} cells at cell size "
+            f"{point.cell_size:g} (the closest struts that share no node are {spacing:.4g} apart); sweep diameters below {spacing:.3g}"
+        )
     res = copy.copy(base)
     res.graph = copy.deepcopy(base.graph)
     res.report = copy.deepcopy(base.report)
@@ -138,6 +177,7 @@ def run_point(point: Point, base: Result, files: bool) -> PointResult:
         "nodes": len(res.graph.nodes),
         "seconds": round(time.perf_counter() - t0, 3),
         "worker": _worker(),
+        "error": None,
     }
     solid = replace(res.solid, shape=None) if res.solid is not None else None
     return PointResult(point, row, res.report, res.stl_mesh, res.stl_check, step, brep, solid)
@@ -200,11 +240,15 @@ def _run(
             progress(done, len(points))
 
     try:
+        results: dict[int, PointResult] = {}
         for key, base in groups:
             index = [i for i, p in enumerate(points) if (p.cell_size, p.cell) == key]
+            if isinstance(base, str):  # the group's mesh or graph could not be built
+                results.update((i, _failed(points[i], base)) for i in index)
+                done += len(index)
+                continue
             batch = engine.start_map(run_point, [points[i] for i in index], base=engine.share(base), files=files)
             batches.append((index, batch))
-        results: dict[int, PointResult] = {}
         for index, batch in batches:
             results.update(zip(index, batch.wait(tick), strict=True))
         for i in range(len(points)):
@@ -215,7 +259,7 @@ def _run(
         raise
 
 
-def _groups(surface, cfg: Config, points: list[Point]) -> list[tuple[tuple[float, str], Result]]:
+def _groups(surface, cfg: Config, points: list[Point]) -> list[tuple[tuple[float, str], Result | str]]:
     cfg.validate()
     for name in dict.fromkeys(p.cell for p in points):
         check_cell(replace(cfg, cell=name))  # every cell name before any work
@@ -244,9 +288,12 @@ def sweep(
         cfg = Config(cell_size=sizes[0], offset=offset, cell=cells[0], **options)
         points = grid(sizes, cells, diameters)
         groups = _groups(surface, cfg, points)
-        bases = dict(groups)
+        bases = {k: b for k, b in groups if not isinstance(b, str)}
         with Engine(cfg.scheduler, cfg.workers) as engine:
             for r in _run(groups, points, engine, files=False, progress=progress_bar(progress)):
+                if r.error is not None:
+                    log.warning("sweep point %s was not built: %s", _text(r.point), r.error)
+                    continue
                 yield r.point, _result(bases[(r.point.cell_size, r.point.cell)], r)
 
 
@@ -275,22 +322,35 @@ def sweep_to_folder(surface, cfg: Config, points: list[Point], out_dir, progress
         groups = _groups(surface, cfg, points)
         with Engine(cfg.scheduler, cfg.workers) as engine:
             for r in _run(groups, points, engine, files=True, progress=progress):
+                if r.error is not None:
+                    rows.append(r.row)
+                    continue
                 label = _label(r.point, swept)
                 row = dict(r.row, stl=f"lattice_{label}.stl", step="" if r.step is None else f"lattice_{label}.step")
                 write_mesh(r.stl_mesh, stage.path(row["stl"]), cfg.units.value, r.stl_check)
                 if r.step is not None:
                     stage.path(row["step"]).write_bytes(r.step)
                 rows.append(row)
+        failed = [r for r in rows if r["error"]]
+        if len(failed) == len(rows):
+            raise InputError(f"no point of the sweep could be built; the first: {failed[0]['error']}")
+        for r in failed:
+            log.warning("sweep point %s was not built: %s", _text(Point(r["cell_size"], r["cell"], r["strut_diameter"])), r["error"])
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
         w.writeheader()
         w.writerows([{k: ("" if r[k] is None else r[k]) for k in COLUMNS} for r in rows])
         stage.path("sweep.csv").write_text(buf.getvalue())
-        sweep_plots(rows, sorted(swept) or ["strut_diameter"], stage.tmp)
+        sweep_plots([r for r in rows if not r["error"]], sorted(swept) or ["strut_diameter"], stage.tmp)
         stage.commit()
     except BaseException:
         stage.abort()
         raise
     for r in rows:
-        r["stl"] = str(Path(out_dir) / r["stl"])
+        if r["stl"]:
+            r["stl"] = str(Path(out_dir) / r["stl"])
     return rows
+
+
+def _text(p: Point) -> str:
+    return f"cell size {p.cell_size:g}, {p.cell}, strut diameter {p.strut_diameter:g}"

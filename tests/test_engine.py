@@ -196,3 +196,36 @@ def test_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
         assert engine.started
     assert how2["union_hubs"] == how["union_hubs"]
     assert np.array_equal(here.vertices, tasks.vertices) and np.array_equal(here.faces, tasks.faces)
+
+
+@pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX (ccx, Debian calculix-ccx) is not installed")
+def test_a_sweep_with_fem_solve_gives_each_point_its_stiffness(cylinder, tmp_path):
+    out = tmp_path / "fem"
+    argv = ["sweep", str(cylinder), "--cell-size", "0.5", "--offset", "0.3", "--cell", "bcc,octet", "--angle-criterion", "1.0"]
+    argv += ["--sample-length", "0.1", "--strut-diameter", "0.03,0.05", "--stl-only", "--fem", "--solve", "--out", str(out), "-q"]
+    assert main(argv) == 0
+    k = {(r["cell"], r["strut_diameter"]): float(r["stiffness"]) for r in _rows(out)}
+    # Stretch-dominated struts: stiffness grows about as d^2; the octet has more struts per cell than bcc.
+    for c in ("bcc", "octet"):
+        assert 2.0 < k[(c, "0.05")] / k[(c, "0.03")] < 4.0
+    assert k[("octet", "0.03")] > k[("bcc", "0.03")] > 0
+    assert (out / "sweep_cell.png").stat().st_size > 1000
+
+
+def test_a_sweep_point_that_cannot_be_built_is_reported_and_the_others_are_kept(cylinder, tmp_path, capsys):
+    base = ["sweep", str(cylinder), "--cell-size", "0.5", "--offset", "0.3", "--cell", "bcc", "--angle-criterion", "1.0"]
+    base += ["--sample-length", "0.1", "--stl-only", "-q"]
+    out = tmp_path / "some"
+    assert main([*base, "--strut-diameter", "0.03,0.4", "--out", str(out)]) == 0
+    rows = _rows(out)
+    assert not rows[0]["error"] and float(rows[0]["volume"]) > 0
+    assert rows[1]["volume"] == "" and "sweep diameters below" in rows[1]["error"] and "leave it out" not in rows[1]["error"]
+    assert len(list(out.glob("*.stl"))) == 1
+    err = capsys.readouterr().err
+    assert "warning: sweep point cell size 0.5, bcc, strut diameter 0.4 was not built" in err
+    # Nothing to keep: exit 2, one error line, no folder.
+    none = tmp_path / "none"
+    assert main([*base, "--strut-diameter", "0.4,0.5", "--out", str(none)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: no point of the sweep could be built"), err
+    assert not none.exists()
