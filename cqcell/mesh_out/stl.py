@@ -118,12 +118,23 @@ def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) ->
     return filled, info | {"check": again, "cavities_filled": check.cavities, "largest_cavity": largest}
 
 
-def _shells(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The shell (connected piece) of each face (f,) int, and each face's signed volume term (f,) float."""
-    a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
-    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(v), len(v))), directed=False)
-    p0, p1, p2 = (gather(v, f[:, k]) for k in range(3))
-    return label[f[:, 0]], np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
+def _shells(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndarray, np.ndarray]:
+    """The shell (connected piece) of each face (f,) int, and each face's signed volume term (f,) float.
+
+    Two edges per face connect its corners; the volume terms are summed a
+    chunk at a time, so that no array of three corners per face is held.
+    """
+    a = np.concatenate([f[:, 0], f[:, 1]])
+    b = np.concatenate([f[:, 1], f[:, 2]])
+    graph = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(len(v), len(v)))
+    del a, b
+    _, label = connected_components(graph, directed=False)
+    del graph
+    signed = np.empty(len(f))
+    for s in range(0, len(f), chunk):
+        p0, p1, p2 = (gather(v, f[s : s + chunk, k]) for k in range(3))
+        signed[s : s + chunk] = np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
+    return label[f[:, 0]], signed
 
 
 def without_cavity_shells(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, float]:
@@ -329,9 +340,9 @@ def to_trimesh(man: m3.Manifold) -> trimesh.Trimesh:
 
 
 def _run_lengths(keys: np.ndarray) -> np.ndarray:
-    """How often each distinct value of ``keys`` (k,) int occurs (sort-based; hashing is slower here)."""
-    k = np.sort(keys)
-    return np.diff(np.flatnonzero(np.r_[True, k[1:] != k[:-1], True]))
+    """How often each distinct value of ``keys`` (k,) int occurs, sorting ``keys`` in place (sort-based; hashing is slower here)."""
+    keys.sort()
+    return np.diff(np.flatnonzero(np.r_[True, keys[1:] != keys[:-1], True]))
 
 
 def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
@@ -345,13 +356,20 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     nv = len(v)
+    # Edge keys are built and sorted in place, one at a time: at millions of triangles each is 24 bytes a face.
     a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    counts = _run_lengths(lo * nv + hi)
+    key = np.minimum(a, b) * nv
+    key += np.maximum(a, b)
+    counts = _run_lengths(key)
     open_edges = int(np.count_nonzero(counts == 1))
     overused = int(np.count_nonzero(counts > 2))
+    del counts
     watertight = open_edges == 0 and overused == 0 and len(f) > 0
-    winding = bool((_run_lengths(a * nv + b) == 1).all())
+    np.multiply(a, nv, out=key)
+    key += b
+    del b
+    winding = bool((_run_lengths(key) == 1).all())
+    del key
     shell, signed = _shells(v, f)
     vol = float(signed.sum())
     # A shell wound inwards (negative volume) bounds a void enclosed by the solid: a cavity, not a body.
@@ -359,15 +377,18 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     shells = np.flatnonzero(np.bincount(shell, minlength=nv))
     bodies = int(np.count_nonzero(shell_volume[shells] > 0))
     cavities = int(len(shells) - bodies)
+    del shell, signed
     v32 = np.asarray(v, dtype=np.float32).astype(np.float64)
-    q0, q1, q2 = (gather(v32, f[:, k]) for k in range(3))
-    area2 = row_norms(cross_rows(q1 - q0, q2 - q0))
+    degenerate = 0
+    for s in range(0, len(f), 1 << 20):
+        q0, q1, q2 = (gather(v32, f[s : s + (1 << 20), k]) for k in range(3))
+        degenerate += int(np.count_nonzero(row_norms(cross_rows(q1 - q0, q2 - q0)) <= 0.0))
     return MeshCheck(
         watertight=bool(watertight),
         winding_consistent=winding,
         bodies=bodies,
         volume=vol,
-        degenerate=int(np.count_nonzero(area2 <= 0.0)),
+        degenerate=degenerate,
         cavities=cavities,
         open_edges=open_edges,
         overused_edges=overused,
