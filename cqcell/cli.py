@@ -138,6 +138,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files appear only when the run succeeds)")
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
     out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
+    out.add_argument(
+        "--figures",
+        choices=["png", "none"],
+        default="png",
+        help="PNG figures in --out (png, default) or none; report.html is written either way",
+    )
     out.add_argument("--segments", type=int, metavar="N", help="sides of each strut polygon in the STL (default 24)")
     out.add_argument("--workers", type=int, metavar="N", help="worker processes of the embedded dask cluster (default one per core)")
     out.add_argument(
@@ -182,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the thesis surface: half_cylinder (example 2, default) or hemisphere (example 5), at 25.4 mm radius",
     )
     d.add_argument("--stl-only", action="store_true", help="skip the B-rep")
+    d.add_argument("--figures", choices=["png", "none"], default="png", help="PNG figures (png, default) or none")
     r = sub.add_parser("report", help="rebuild report.html (and the figures the saved files allow) in a run's folder")
     r.add_argument("dir", metavar="DIR", help="the --out folder of a cqcell run")
     c = sub.add_parser("cells", help="list the unit-cell templates")
@@ -325,7 +332,7 @@ def _cmd_job(args, until) -> int:
     from .pipeline import run
 
     cfg = config_from_args(args)
-    res = run(args.surface, cfg, args.out, until=until, progress=_progress())
+    res = run(args.surface, cfg, args.out, until=until, progress=_progress(), figures=args.figures == "png")
     _print_summary(res, args.quiet)
     return 0
 
@@ -342,7 +349,7 @@ def _cmd_sweep(args) -> int:
     args.cell = cells[0] if cells else None
     cfg = config_from_args(args, skip=("strut_diameter",))
     points = grid(sizes or [cfg.cell_size], cells or [cfg.cell], diameters)
-    rows = sweep_to_folder(args.surface, cfg, points, args.out, progress=_progress())
+    rows = sweep_to_folder(args.surface, cfg, points, args.out, progress=_progress(), plots=args.figures == "png")
     if not args.quiet:
         for r in rows:
             head = f"L={r['cell_size']:.6g} {r['cell']} d={r['strut_diameter']:.6g}"
@@ -387,7 +394,7 @@ def _cmd_demo(args) -> int:
         stl_only=args.stl_only,
     )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    res = run(surface, cfg, args.out, progress=_progress())
+    res = run(surface, cfg, args.out, progress=_progress(), figures=args.figures == "png")
     _print_summary(res, False)
     return 0
 

@@ -615,10 +615,9 @@ def write_outputs(
     if engine is not None:
         res.report["memory_peak_mb"] = engine.peak_memory_mb()
     files.write_json(stage.path("report.json"), res.report)
-    if figures:
-        from .report.html import write_report
+    from .report.html import write_report
 
-        write_report(stage.tmp, res.report)
+    write_report(stage.tmp, res.report)  # with whatever figures were drawn
 
 
 def check_cell(cfg: Config) -> None:

@@ -310,7 +310,7 @@ def _result(base: Result, r: PointResult) -> Result:
     return res
 
 
-def sweep_to_folder(surface, cfg: Config, points: list[Point], out_dir, progress=None) -> list[dict]:
+def sweep_to_folder(surface, cfg: Config, points: list[Point], out_dir, progress=None, plots: bool = True) -> list[dict]:
     """Write each point's STEP and STL, ``sweep.csv`` and one ``sweep_<parameter>.png`` per swept parameter into ``out_dir``."""
     from .mesh_out.stl import write_mesh
     from .report.figures import sweep_plots
@@ -341,7 +341,8 @@ def sweep_to_folder(surface, cfg: Config, points: list[Point], out_dir, progress
         w.writeheader()
         w.writerows([{k: ("" if r[k] is None else r[k]) for k in COLUMNS} for r in rows])
         stage.path("sweep.csv").write_text(buf.getvalue())
-        sweep_plots([r for r in rows if not r["error"]], sorted(swept) or ["strut_diameter"], stage.tmp)
+        if plots:
+            sweep_plots([r for r in rows if not r["error"]], sorted(swept) or ["strut_diameter"], stage.tmp)
         stage.commit()
     except BaseException:
         stage.abort()

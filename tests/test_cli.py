@@ -248,6 +248,15 @@ def test_sweep_writes_one_stl_per_diameter(tmp_path):
     assert len(list(out.glob("lattice_d*.stl"))) == 3
 
 
+def test_figures_none_writes_no_png_but_the_report(tmp_path):
+    stl = write_binary_stl(tmp_path / "p.stl", two_planes())
+    out = tmp_path / "o"
+    assert main(["run", str(stl), *SMALL, "--cell", "bcc", "--stl-only", "--figures", "none", "--out", str(out), "-q"]) == 0
+    assert not list(out.glob("*.png"))
+    assert (out / "report.html").exists() and (out / "lattice.stl").exists()
+    assert "figures" not in json.loads((out / "report.json").read_text())["timings_s"]
+
+
 def test_report_html_and_regeneration(tmp_path):
     stl = write_binary_stl(tmp_path / "p.stl", two_planes())
     out = tmp_path / "o"
