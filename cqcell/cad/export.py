@@ -7,7 +7,7 @@ from pathlib import Path
 
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
-from OCP.STEPControl import STEPControl_AsIs, STEPControl_Reader, STEPControl_Writer
+from OCP.STEPControl import STEPControl_AsIs, STEPControl_Controller, STEPControl_Reader, STEPControl_Writer
 from OCP.TopAbs import TopAbs_SOLID
 from OCP.TopoDS import TopoDS_Shape
 
@@ -18,8 +18,20 @@ _UNIT = {"mm": "MM", "inch": "INCH"}
 
 
 def write_step(shape: TopoDS_Shape, path: str | os.PathLike, units: str = "mm", name: str = "cqcell lattice") -> None:
-    """Write one shape to STEP (AP214) with its length unit in the header, atomically."""
+    """Write one shape to STEP (AP214) with its length unit in the header, atomically.
+
+    Edges are written with their 3-D curves only, not with their curves in
+    each face's parameter space (pcurves), which readers rebuild. The
+    pcurves of strut holes on spheres are B-splines of some 40 poles each:
+    on the demo's lattice they made the file 2.7 times larger (75 MB
+    against 28 MB) and its writing twice as slow (6.0 s against 2.8 s). The
+    file then reads back 40 % slower, with volumes within a few 1e-6 of the
+    solid's, and sphere faces whose seam holes cut survive the round trip
+    more often (two of the three such hubs in the test data).
+    """
     path = Path(path)
+    STEPControl_Controller.Init_s()  # defines the write statics once; setting them before would be undone
+    Interface_Static.SetIVal_s("write.surfacecurve.mode", 0)
     Interface_Static.SetCVal_s("write.step.unit", _UNIT[str(units)])
     Interface_Static.SetCVal_s("write.step.schema", "AP214IS")
     Interface_Static.SetCVal_s("write.step.product.name", name)

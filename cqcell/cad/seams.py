@@ -52,8 +52,13 @@ def seam_broken(shape: TopoDS_Shape) -> bool:
     return False
 
 
-def reads_back(shape: TopoDS_Shape, rel_tol: float = 1e-6) -> bool:
-    """True when ``shape``, one solid, re-imports from STEP as one valid solid of the same volume."""
+def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5) -> bool:
+    """True when ``shape``, one solid, re-imports from STEP as one valid solid of the same volume.
+
+    The reader rebuilds the faces' parameter curves (the writer leaves them
+    out), which moves a hub's volume by a few 1e-6; a face rebuilt wrongly
+    moves it by 1e-3 or more.
+    """
     fd, path = tempfile.mkstemp(suffix=".step")
     os.close(fd)
     try:
