@@ -176,7 +176,7 @@ def test_an_unreachable_scheduler_is_a_clear_error(cylinder, tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-def test_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
+def test_hulls_and_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
     from cqcell.config import Config
     from cqcell.mesh_out import stitch
     from cqcell.mesh_out.stl import lattice_mesh
@@ -191,6 +191,7 @@ def test_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
     assert how["method"] == "stitched" and how["union_hubs"] > 8
     monkeypatch.setattr(stitch, "_MIN_TASK_HUBS", 1)
     monkeypatch.setattr(stitch, "_MIN_TASK_WORKERS", 2)
+    monkeypatch.setattr(stitch, "_HULL_BLOCK", 16)  # the node hulls go to the workers too, in blocks of 16
     with Engine(workers=2) as engine:
         tasks, how2 = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True, engine=engine)
         assert engine.started

@@ -202,6 +202,8 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
     inc_s, inc_e, inc_v = inc_s[order], inc_e[order], inc_v[order]
     bounds = np.flatnonzero(np.r_[True, inc_v[1:] != inc_v[:-1], True]) if len(inc_v) else np.zeros(1, np.int64)
     failed: list[int] = []
+    blocks = []  # per block of nodes: what stays here to place the hull, and the hull's triangles (or their task)
+    pending: list = []
     for b0, b1 in zip(bounds[:-1], bounds[1:]):
         v = int(inc_v[b0])
         s_idx, e_idx = inc_s[b0:b1], inc_e[b0:b1]
@@ -211,25 +213,20 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
         samples = nodes[v] + Rs[v] * unit[~near]
         ring_idx = end_ring[s_idx, e_idx]  # (j, n)
         local = np.vstack([ring_xyz[ring_idx.ravel()], samples])
-        label = np.r_[np.repeat(np.arange(len(s_idx)), n), np.full(len(samples), -1)]
-        try:
-            hull = ConvexHull(local)
-        except QhullError:
-            failed.append(v)
-            continue
-        tri = hull.simplices
-        lab = label[tri]
-        cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
-        if not np.bincount(tri.ravel(), minlength=len(local)).all() or np.count_nonzero(cap) != len(s_idx) * (n - 2):
-            failed.append(v)  # a point fell inside the hull or a ring cap was not one facet
-            continue
-        tri = tri[~cap]
-        a, b, c = local[tri[:, 0]], local[tri[:, 1]], local[tri[:, 2]]
-        flip = np.einsum("ij,ij->i", cross_rows(b - a, c - a), (a + b + c) / 3 - nodes[v]) < 0
-        tri[flip] = tri[flip][:, ::-1]
-        sample_idx = mesh.add_vertices(samples)
-        glob = np.r_[ring_idx.ravel(), sample_idx]
-        mesh.faces.append(glob[tri])
+        pending.append((v, samples, ring_idx, (local, len(s_idx), nodes[v])))
+        if len(pending) == _HULL_BLOCK:
+            blocks.append(_start_hulls(engine, pending, n))
+            pending = []
+    if pending:
+        blocks.append(_start_hulls(engine, pending, n))
+    for meta, hulls in blocks:
+        for (v, samples, ring_idx), tri in zip(meta, hulls(), strict=True):
+            if tri is None:
+                failed.append(v)  # qhull failed, a point fell inside the hull, or a ring cap was not one facet
+                continue
+            sample_idx = mesh.add_vertices(samples)
+            glob = np.r_[ring_idx.ravel(), sample_idx]
+            mesh.faces.append(glob[tri])
 
     unions_done()  # kept for a retry, whose unchanged hubs are not united again
     if failed:
@@ -239,6 +236,49 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
     hubs = _stitch_hubs(mesh, struts, layout, by_hub, cut_ring, cut_pts, rho_m, unions)
     stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": hubs, "first_union_face": first_union_face}
     return mesh.arrays() + (stats,)
+
+
+_HULL_BLOCK = 2048  # clean nodes per block, and per task when there are workers enough (see _MIN_TASK_WORKERS)
+
+
+def hull_faces(items: list[tuple[np.ndarray, int, np.ndarray]], segments: int) -> list[np.ndarray | None]:
+    """Each clean node's hull without its ring caps, wound outwards: triangles (t, 3) into its points, or None.
+
+    ``items`` holds, per node, its points (the ``j`` rings of ``segments``
+    points first, then the sphere samples) and its centre (3,). None means
+    that qhull failed, that a point fell inside the hull, or that a ring's
+    cap was not one facet: the node is then built as a union. An engine task.
+    """
+    n = segments
+    out: list[np.ndarray | None] = []
+    for local, j, centre in items:
+        label = np.r_[np.repeat(np.arange(j), n), np.full(len(local) - j * n, -1)]
+        try:
+            tri = ConvexHull(local).simplices
+        except QhullError:
+            out.append(None)
+            continue
+        lab = label[tri]
+        cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
+        if not np.bincount(tri.ravel(), minlength=len(local)).all() or np.count_nonzero(cap) != j * (n - 2):
+            out.append(None)
+            continue
+        tri = tri[~cap]
+        a, b, c = local[tri[:, 0]], local[tri[:, 1]], local[tri[:, 2]]
+        flip = np.einsum("ij,ij->i", cross_rows(b - a, c - a), (a + b + c) / 3 - centre) < 0
+        tri[flip] = tri[flip][:, ::-1]
+        out.append(tri)
+    return out
+
+
+def _start_hulls(engine, pending: list, n: int) -> tuple[list, object]:
+    """Hulls of one block of clean nodes: as a task when the engine is large enough, else here when asked for."""
+    meta = [(v, samples, ring_idx) for v, samples, ring_idx, _ in pending]
+    items = [item for *_, item in pending]
+    if engine is None or engine.serial or engine.nworkers() < _MIN_TASK_WORKERS or len(pending) < _HULL_BLOCK:
+        tris = hull_faces(items, n)  # now, so that the block's points are not held to the end
+        return meta, lambda: tris
+    return meta, engine.submit(hull_faces, items, n).result
 
 
 def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:
