@@ -593,18 +593,19 @@ def write_outputs(
         with _timed(res.report, "figures"):
             write_figures(res, stage.tmp)
     if res.solid is not None:
-        from .cad.export import check_step, write_step
+        from .cad.export import write_checked_step
 
+        pieces = res.report["lattice"]["pieces"]
+        first = None
         if res.pending_step_check is not None and step_name == "lattice.step":
             # Written and being checked since the solid was built; this is only the wait.
             with _timed(res.report, "check_step_wait"):
-                chk = res.pending_step_check.result()
+                first = res.pending_step_check.result()
             res.pending_step_check = None
-        else:
-            with _timed(res.report, "write_step"):
-                write_step(res.solid.shape, stage.path(step_name), cfg.units.value)
-            with _timed(res.report, "check_step"):
-                chk = check_step(stage.path(step_name), res.solid.volume, expected_solids=res.report["lattice"]["pieces"])
+        with _timed(res.report, "check_step"):
+            chk = write_checked_step(res.solid.shape, stage.path(step_name), res.solid.volume, cfg.units.value, pieces, first)
+        if chk["parameter_curves"]:
+            log.info("%s was written again with parameter curves: without them it did not re-import valid", step_name)
         res.report.setdefault("brep", {})["step_reimport"] = chk
         if not chk["ok"]:
             from .errors import ExportError

@@ -157,7 +157,7 @@ def _build_point(point: Point, base: Result, files: bool) -> PointResult:
     step = brep = None
     if res.solid is not None:
         if files:
-            step = _step_bytes(res.solid.shape, cfg.units.value)
+            step = _step_bytes(res.solid.shape, cfg.units.value, res.solid.volume, res.report["lattice"]["pieces"])
         else:
             from .cad.tasks import to_bytes
 
@@ -183,16 +183,20 @@ def _build_point(point: Point, base: Result, files: bool) -> PointResult:
     return PointResult(point, row, res.report, res.stl_mesh, res.stl_check, step, brep, solid)
 
 
-def _step_bytes(shape, units: str) -> bytes:
+def _step_bytes(shape, units: str, volume: float, solids: int) -> bytes:
+    """The point's STEP file, re-imported and checked as a run's is."""
     import os
     import tempfile
 
-    from .cad.export import write_step
+    from .cad.export import write_checked_step
+    from .errors import ExportError
 
     fd, path = tempfile.mkstemp(suffix=".step", prefix="cqcell-sweep-")
     os.close(fd)
     try:
-        write_step(shape, path, units)
+        chk = write_checked_step(shape, path, volume, units, solids)
+        if not chk["ok"]:
+            raise ExportError(f"the point's STEP did not re-import as {solids} valid solid(s) of the same volume ({chk})")
         return Path(path).read_bytes()
     finally:
         os.unlink(path)

@@ -230,3 +230,17 @@ def test_a_sweep_point_that_cannot_be_built_is_reported_and_the_others_are_kept(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: no point of the sweep could be built"), err
     assert not none.exists()
+
+
+def test_a_step_that_needs_its_parameter_curves_is_written_with_them(cylinder, tmp_path):
+    # This bcc lattice re-imports invalid when its STEP leaves the curves out; the run keeps a file that checks.
+    out = tmp_path / "r"
+    argv = ["run", str(cylinder), "--cell-size", "0.5", "--offset", "0.3", "--cell", "bcc", "--angle-criterion", "1.0"]
+    argv += ["--sample-length", "0.1", "--strut-diameter", "0.04", "--figures", "none", "--out", str(out), "-q"]
+    assert main(argv) == 0
+    chk = json.loads((out / "report.json").read_text())["brep"]["step_reimport"]
+    assert chk["ok"] and chk["valid"] and chk["solids"] == 1
+    assert chk["parameter_curves"] == (not chk.get("without_them", {"ok": True})["ok"])
+    from cqcell.cad.export import check_step
+
+    assert check_step(out / "lattice.step", chk["volume"])["ok"]

@@ -17,7 +17,9 @@ from .solids import count, is_valid, volume
 _UNIT = {"mm": "MM", "inch": "INCH"}
 
 
-def write_step(shape: TopoDS_Shape, path: str | os.PathLike, units: str = "mm", name: str = "cqcell lattice") -> None:
+def write_step(
+    shape: TopoDS_Shape, path: str | os.PathLike, units: str = "mm", name: str = "cqcell lattice", pcurves: bool = False
+) -> None:
     """Write one shape to STEP (AP214) with its length unit in the header, atomically.
 
     Edges are written with their 3-D curves only, not with their curves in
@@ -27,11 +29,13 @@ def write_step(shape: TopoDS_Shape, path: str | os.PathLike, units: str = "mm", 
     against 28 MB) and its writing twice as slow (6.0 s against 2.8 s). The
     file then reads back 40 % slower, with volumes within a few 1e-6 of the
     solid's, and sphere faces whose seam holes cut survive the round trip
-    more often (two of the three such hubs in the test data).
+    more often (two of the three such hubs in the test data). Some lattices
+    read back invalid without them (a bcc lattice of 280 struts on the half
+    cylinder): :func:`write_checked_step` writes those with ``pcurves``.
     """
     path = Path(path)
     STEPControl_Controller.Init_s()  # defines the write statics once; setting them before would be undone
-    Interface_Static.SetIVal_s("write.surfacecurve.mode", 0)
+    Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
     Interface_Static.SetCVal_s("write.step.unit", _UNIT[str(units)])
     Interface_Static.SetCVal_s("write.step.schema", "AP214IS")
     Interface_Static.SetCVal_s("write.step.product.name", name)
@@ -61,3 +65,26 @@ def check_step(path: str | os.PathLike, expected_volume: float, rel_tol: float =
     vol = volume(shape)
     ok = solids == expected_solids and valid and abs(vol - expected_volume) <= rel_tol * abs(expected_volume)
     return {"solids": solids, "valid": valid, "volume": vol, "ok": bool(ok)}
+
+
+def write_checked_step(
+    shape: TopoDS_Shape,
+    path: str | os.PathLike,
+    expected_volume: float,
+    units: str = "mm",
+    expected_solids: int = 1,
+    first: dict | None = None,
+) -> dict:
+    """Write ``shape`` without parameter curves and check its re-import; where that fails, write and check it with them.
+
+    ``first``: the check of a file already written without them. The
+    result is :func:`check_step`'s, with ``parameter_curves`` saying which
+    file was kept.
+    """
+    if first is None:
+        write_step(shape, path, units)
+        first = check_step(path, expected_volume, expected_solids=expected_solids)
+    if first["ok"]:
+        return first | {"parameter_curves": False}
+    write_step(shape, path, units, pcurves=True)
+    return check_step(path, expected_volume, expected_solids=expected_solids) | {"parameter_curves": True, "without_them": first}
