@@ -18,7 +18,6 @@ import contextlib
 import logging
 import os
 import sys
-import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -65,19 +64,17 @@ class Engine:
         every task in this process.
     """
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None) -> None:
-        self.address = scheduler or os.environ.get(SCHEDULER_ENV) or None
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, environ: bool = True) -> None:
+        self.address = scheduler or (os.environ.get(SCHEDULER_ENV) if environ else None) or None
+        self._from_env = not scheduler and self.address is not None
         self.size = int(workers or os.cpu_count() or 1)
         self._client = None
         self._cluster = None
-        self._lock = threading.Lock()
 
     @classmethod
     def here(cls) -> Engine:
         """An engine that runs every task in this process, whatever ``CQCELL_SCHEDULER`` says (inside a task)."""
-        e = cls(workers=1)
-        e.address = None
-        return e
+        return cls(workers=1, environ=False)
 
     @property
     def serial(self) -> bool:
@@ -95,10 +92,9 @@ class Engine:
 
     def client(self):
         """The dask client, connecting or starting the local cluster on first use."""
-        with self._lock:
-            if self._client is None:
-                self._client = self._connect()
-            return self._client
+        if self._client is None:
+            self._client = self._connect()
+        return self._client
 
     def _connect(self):
         import dask
@@ -108,9 +104,10 @@ class Engine:
             try:
                 return Client(self.address, timeout="20s", set_as_default=False)
             except (OSError, TimeoutError) as exc:
+                local = f"unset {SCHEDULER_ENV}" if self._from_env else "leave out --scheduler"
                 raise InputError(
                     f"no dask scheduler answers at {self.address} ({type(exc).__name__}); start one with "
-                    f"'dask scheduler', or unset {SCHEDULER_ENV} and leave out --scheduler to run on this machine"
+                    f"'dask scheduler', or {local} to run on this machine"
                 ) from None
         # Dask's default worker environment (a low malloc trim threshold, one OpenMP thread) made manifold3d's
         # unions 30 % slower in a worker than here (measured on 1,716 hubs); our tasks are short and allocation-heavy.
@@ -135,16 +132,12 @@ class Engine:
             return self.size  # known without starting the cluster
         return max(1, len(self.client().scheduler_info(n_workers=-1)["workers"]))
 
-    def map(self, fn: Callable, items: Sequence, progress: Callable[[int, Any], None] | None = None, **kwargs) -> list:
-        """``[fn(item, **kwargs) for item in items]`` as tasks, results in the order of ``items``; see :class:`Batch`."""
-        return self.start_map(fn, items, **kwargs).wait(progress)
-
     def start_map(self, fn: Callable, items: Sequence, **kwargs) -> Batch:
         """Send ``fn(item, **kwargs)`` for every item and return at once; a serial engine runs them at :meth:`Batch.wait`."""
         if self.serial or not items:
-            return Batch(None, [], (fn, list(items), kwargs), len(items))
+            return Batch(None, [], (fn, list(items), kwargs))
         client = self.client()
-        return Batch(client, client.map(fn, list(items), pure=False, **kwargs), None, len(items))
+        return Batch(client, client.map(fn, list(items), pure=False, **kwargs), None)
 
     def submit(self, fn: Callable, *args, **kwargs) -> Pending:
         """``fn(*args, **kwargs)`` as one task, collected by :meth:`Pending.result`; serial engines run it then."""
@@ -175,9 +168,8 @@ class Engine:
 
     def close(self) -> None:
         """Stop the embedded cluster; a user's cluster keeps running."""
-        with self._lock:
-            client, cluster = self._client, self._cluster
-            self._client = self._cluster = None
+        client, cluster = self._client, self._cluster
+        self._client = self._cluster = None
         if client is not None:
             with contextlib.suppress(Exception):
                 client.close(timeout=10)
@@ -195,12 +187,8 @@ class Engine:
 class Batch:
     """Tasks sent by :meth:`Engine.start_map`."""
 
-    def __init__(self, client, futures: list, run_here: tuple | None, n: int) -> None:
-        self._client, self.futures, self._run_here, self.n = client, futures, run_here, n
-
-    def done(self) -> int:
-        """Tasks finished so far."""
-        return sum(f.done() for f in self.futures)
+    def __init__(self, client, futures: list, run_here: tuple | None) -> None:
+        self._client, self.futures, self._run_here = client, futures, run_here
 
     def wait(self, progress: Callable[[int, Any], None] | None = None) -> list:
         """Every result, in the order sent; ``progress(i, result)`` as task i finishes (in finishing order)."""

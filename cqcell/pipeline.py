@@ -574,17 +574,14 @@ def write_outputs(
             with _timed(res.report, "write_3mf"):
                 write_mesh(res.stl_mesh, stage.path("lattice.3mf"), cfg.units.value, res.stl_check)
     if cfg.fem and res.graph is not None:
-        from .fem import beam_model, cells_model, material, solve
+        from .fem import cells_model
 
-        mat = material(cfg.material, cfg.youngs_modulus, cfg.poisson)
-        displacement = 0.01 * cfg.offset * cfg.layers  # 1 % compression of the layer
-        text, sets = beam_model(res.graph, res.surface, mat, displacement, cfg.fem_support.value)
-        files.atomic_bytes(stage.path("lattice_beams.inp"), text.encode())
+        model = compression_model(res)
+        files.atomic_bytes(stage.path("lattice_beams.inp"), model[0].encode())
         files.atomic_bytes(stage.path("cells.inp"), cells_model(res.cells).encode())
         if cfg.solve:
             with _timed(res.report, "fem"):
-                fem = solve(text, sets, displacement)
-            fem.update(material=mat.name, E=mat.E, nu=mat.nu)
+                fem = solve_compression(model)
             res.report["fem"] = fem
             files.write_json(stage.path("fem.json"), fem)
     if figures:
@@ -619,6 +616,27 @@ def write_outputs(
     from .report.html import write_report
 
     write_report(stage.tmp, res.report)  # with whatever figures were drawn
+
+
+def compression_model(res: Result) -> tuple[str, dict, float, object]:
+    """The beam model of the run's compression test (1 % of the layer): its text, node sets, displacement and material."""
+    from .fem import beam_model, material
+
+    cfg = res.config
+    mat = material(cfg.material, cfg.youngs_modulus, cfg.poisson)
+    displacement = 0.01 * cfg.offset * cfg.layers
+    text, sets = beam_model(res.graph, res.surface, mat, displacement, cfg.fem_support.value)
+    return text, sets, displacement, mat
+
+
+def solve_compression(model: tuple[str, dict, float, object]) -> dict:
+    """CalculiX's solution of a :func:`compression_model`, with the material it used."""
+    from .fem import solve
+
+    text, sets, displacement, mat = model
+    fem = solve(text, sets, displacement)
+    fem.update(material=mat.name, E=mat.E, nu=mat.nu)
+    return fem
 
 
 def check_cell(cfg: Config) -> None:

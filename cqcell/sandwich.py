@@ -193,6 +193,12 @@ DENSITY = {"ti6al4v": 4.43, "316l": 7.99, "alsi10mg": 2.67, "in718": 8.19, "pa12
 CM3 = {"mm": 1e-3, "inch": 16.387064}
 
 
+def mass_g(volume: float, material: str, units: str) -> float | None:
+    """Grams of ``volume`` (cubic model units) in ``material``; None for a material without a density here."""
+    rho = DENSITY.get(material)
+    return None if rho is None else volume * CM3[units] * rho
+
+
 @dataclass(eq=False)
 class Skinned:
     """The skins of a run, and what they add to its solid and its mesh.
@@ -245,7 +251,6 @@ class Skinned:
     def report(self, lattice_volume: float, total: float, material: str, units: str) -> dict:
         """Volumes, mass and, on a closed part, the weight saved against the solid part."""
         skins = self.skin_volume()
-        rho = DENSITY.get(material)
         out = {
             "slabs": [{"name": s.name, "from": s.depth_from, "to": s.depth_to, "volume": float(s.mesh.volume)} for s in self.slabs],
             "skin_volume": skins,
@@ -255,7 +260,7 @@ class Skinned:
             "free_space_volume": self.free,
             "relative_density": (total - skins) / self.free if self.free > 0 else None,
             "material": material,
-            "mass_g": total * CM3[units] * rho if rho else None,
+            "mass_g": mass_g(total, material, units),
             "drain_holes": [[float(c) for c in q] for q in self.holes],
             "skin_faces": self.skin_faces,
         }

@@ -25,7 +25,8 @@ from .config import Config
 from .diagnostics import api_diagnostics, progress_bar
 from .engine import Engine
 from .errors import InputError
-from .pipeline import Result, Staging, check_cell, graph_stage, mesh_stage, prepare, solid_stage
+from .pipeline import Result, Staging, check_cell, compression_model, graph_stage, mesh_stage, prepare, solid_stage, solve_compression
+from .sandwich import mass_g
 from .truss.diameter import assign_radii
 
 log = logging.getLogger(__name__)
@@ -170,7 +171,7 @@ def _build_point(point: Point, base: Result, files: bool) -> PointResult:
         "strut_diameter": point.strut_diameter,
         "volume": vol,
         "relative_density": vol / res.report["lattice"]["cell_volume"],
-        "mass_g": _mass(vol, cfg),
+        "mass_g": mass_g(vol, cfg.material, cfg.units.value),
         "stiffness": stiffness,
         "surface_area": float(res.stl_mesh.area),
         "struts": len(res.graph.struts),
@@ -203,22 +204,8 @@ def _step_bytes(shape, units: str, volume: float, solids: int) -> bytes:
 
 
 def _stiffness(res: Result) -> float:
-    from .fem import beam_model, material, solve
-
-    cfg = res.config
-    mat = material(cfg.material, cfg.youngs_modulus, cfg.poisson)
-    displacement = 0.01 * cfg.offset * cfg.layers
-    text, sets = beam_model(res.graph, res.surface, mat, displacement, cfg.fem_support.value)
-    fem = solve(text, sets, displacement)
-    res.report["fem"] = fem
-    return float(fem["stiffness"])
-
-
-def _mass(volume: float, cfg: Config) -> float | None:
-    from .sandwich import CM3, DENSITY
-
-    rho = DENSITY.get(cfg.material)
-    return None if rho is None else volume * CM3[cfg.units.value] * rho
+    res.report["fem"] = solve_compression(compression_model(res))
+    return float(res.report["fem"]["stiffness"])
 
 
 def _worker() -> str:

@@ -181,7 +181,8 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
     ring_xyz = np.vstack(mesh.blocks) if mesh.blocks else np.zeros((0, 3))
     # Hub unions go to the workers first; the hulls are built here meanwhile.
     by_hub = _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k)
-    unions_done = _start_unions(engine, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n)
+    workers = engine if _workers_help(engine) else None
+    unions_done = _start_unions(workers, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n)
 
     # Tubes between the two rings each strut shows outside its hubs.
     start = np.where(clean[struts[:, 0], None], end_ring[:, 0], cut_ring)
@@ -215,10 +216,10 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
         local = np.vstack([ring_xyz[ring_idx.ravel()], samples])
         pending.append((v, samples, ring_idx, (local, len(s_idx), nodes[v])))
         if len(pending) == _HULL_BLOCK:
-            blocks.append(_start_hulls(engine, pending, n))
+            blocks.append(_start_hulls(workers, pending, n))
             pending = []
     if pending:
-        blocks.append(_start_hulls(engine, pending, n))
+        blocks.append(_start_hulls(workers, pending, n))
     for meta, hulls in blocks:
         for (v, samples, ring_idx), tri in zip(meta, hulls(), strict=True):
             if tri is None:
@@ -271,14 +272,19 @@ def hull_faces(items: list[tuple[np.ndarray, int, np.ndarray]], segments: int) -
     return out
 
 
-def _start_hulls(engine, pending: list, n: int) -> tuple[list, object]:
-    """Hulls of one block of clean nodes: as a task when the engine is large enough, else here when asked for."""
+def _workers_help(engine) -> bool:
+    """True when the hulls and unions are worth sending: an engine of at least :data:`_MIN_TASK_WORKERS` workers."""
+    return engine is not None and not engine.serial and engine.nworkers() >= _MIN_TASK_WORKERS
+
+
+def _start_hulls(workers, pending: list, n: int) -> tuple[list, object]:
+    """Hulls of one block of clean nodes: as a task on ``workers`` (an engine, or None), else here at once."""
     meta = [(v, samples, ring_idx) for v, samples, ring_idx, _ in pending]
     items = [item for *_, item in pending]
-    if engine is None or engine.serial or engine.nworkers() < _MIN_TASK_WORKERS or len(pending) < _HULL_BLOCK:
+    if workers is None or len(pending) < _HULL_BLOCK:
         tris = hull_faces(items, n)  # now, so that the block's points are not held to the end
         return meta, lambda: tris
-    return meta, engine.submit(hull_faces, items, n).result
+    return meta, workers.submit(hull_faces, items, n).result
 
 
 def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:
@@ -351,17 +357,17 @@ _MIN_TASK_HUBS = 256  # fewer unions are computed here: they take about 30 ms ea
 _MIN_TASK_WORKERS = 3
 
 
-def _start_unions(engine, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n):
-    """Send the unions of the hubs not in ``unions`` to the engine's workers; a callable that stores them in ``unions`` when done."""
+def _start_unions(workers, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n):
+    """Send the unions of the hubs not in ``unions`` to ``workers`` (an engine, or None: here); a callable that stores them in ``unions`` when done."""
     missing = [(key, hub) for hub in by_hub.values() if (key := _hub_key(hub)) not in unions]
     specs = [_hub_spec(hub, nodes, struts, radii_ends, layout, circle, cut_pts, k) for _, hub in missing]
     keys = [key for key, _ in missing]
-    if engine is None or engine.serial or len(specs) < _MIN_TASK_HUBS or engine.nworkers() < _MIN_TASK_WORKERS:
+    if workers is None or len(specs) < _MIN_TASK_HUBS:
         return lambda: unions.update(zip(keys, unite_hubs(specs, n), strict=True))
     # Chunks of neighbouring hubs (the graph's node order follows the cells), a few per worker.
-    parts = min(len(specs) // 32, 4 * engine.nworkers())
+    parts = min(len(specs) // 32, 4 * workers.nworkers())
     bounds = np.linspace(0, len(specs), parts + 1).astype(int)
-    batch = engine.start_map(unite_hubs, [specs[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)], segments=n)
+    batch = workers.start_map(unite_hubs, [specs[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)], segments=n)
 
     def finish():
         try:
