@@ -53,21 +53,26 @@ def seam_broken(shape: TopoDS_Shape) -> bool:
 
 
 def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5) -> bool:
-    """True when ``shape``, one solid, re-imports from STEP as one valid solid of the same volume.
+    """True when ``shape``, one solid, re-imports from STEP as one valid solid of the same volume, with and without parameter curves.
 
-    The reader rebuilds the faces' parameter curves (the writer leaves them
-    out), which moves a hub's volume by a few 1e-6; a face rebuilt wrongly
-    moves it by 1e-3 or more.
+    Files are written without the faces' parameter curves, and with them
+    where the whole lattice does not read back otherwise
+    (:func:`~cqcell.cad.export.write_checked_step`), so a hub must survive
+    both. Rebuilding the curves moves a hub's volume by a few 1e-6; a face
+    rebuilt wrongly moves it by 1e-3 or more.
     """
-    fd, path = tempfile.mkstemp(suffix=".step")
-    os.close(fd)
-    try:
-        write_step(shape, path)
-        back = read_step(path)
-    finally:
-        os.unlink(path)
     v = volume(shape)
-    return count(back, TopAbs_SOLID) == 1 and is_valid(back) and abs(volume(back) - v) <= rel_tol * abs(v)
+    for pcurves in (False, True):
+        fd, path = tempfile.mkstemp(suffix=".step")
+        os.close(fd)
+        try:
+            write_step(shape, path, pcurves=pcurves)
+            back = read_step(path)
+        finally:
+            os.unlink(path)
+        if not (count(back, TopAbs_SOLID) == 1 and is_valid(back) and abs(volume(back) - v) <= rel_tol * abs(v)):
+            return False
+    return True
 
 
 def _depth(points: np.ndarray, spheres: list, stubs: list) -> np.ndarray:
