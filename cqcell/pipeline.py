@@ -36,7 +36,7 @@ from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
 from .truss.graph import LatticeGraph, build_graph, check_graph
 from .truss.hubs import pieces as lattice_pieces
-from .truss.spacing import CROWDED_SHARE, GIVEN_SHARE, clearance, crowded_cells, default_candidates, default_diameter, strut_distances
+from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter, strut_distances
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -272,8 +272,7 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     if grading is None and cfg.target_density is None:
         # A few distorted cells must not set the diameter of the whole lattice: leave them out.
         wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
-        share = GIVEN_SHARE if given is not None else CROWDED_SHARE
-        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances, share)
+        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances)
         if len(elements):
             g = _without_cells(res, template, elements, kept)
             distances = strut_distances(g.nodes, g.struts)

@@ -26,10 +26,7 @@ THINNEST = 0.02
 GAP = 0.9
 """Diameter as a fraction of the clearance: neighbouring struts keep a tenth of it free."""
 CROWDED_SHARE = 0.10
-"""Largest share of the surface elements left out to keep a default diameter; beyond it the diameter shrinks."""
-GIVEN_SHARE = 0.25
-"""Largest share left out to keep a diameter the user gave: a filleted bracket with 6 mm walls, cell 5 and layer 2.5
-crowds 10.9 % of its cells at a 0.5 strut, all where the layers of its edges meet; beyond it the diameter is refused."""
+"""Largest share of the surface elements left out to keep a diameter; beyond it the diameter shrinks."""
 
 
 def strut_distances(nodes: np.ndarray, struts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -74,9 +71,7 @@ def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple | None = N
     return float(d[k]), 0.5 * (nodes[a[0]] + nodes[a[1]])
 
 
-def crowded_cells(
-    g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple | None = None, share: float = CROWDED_SHARE
-) -> tuple[float, np.ndarray]:
+def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple | None = None) -> tuple[float, np.ndarray]:
     """The largest of ``diameters`` that leaving out a few cells allows, and those cells.
 
     Parameters
@@ -89,21 +84,19 @@ def crowded_cells(
         them to a strut they share no node with are crowded at it.
     distances : tuple or None
         :func:`strut_distances` of ``g``, when the caller has it.
-    share : float
-        Largest share of the elements that may be left out.
 
     Returns
     -------
     diameter : float
         The first candidate whose crowded cells stand on at most
-        ``share`` of the elements; NaN when none does.
+        :data:`CROWDED_SHARE` of the elements; NaN when none does.
     elements : (e,) int
         The surface elements whose cells hold a crowded strut.
     """
     pairs, dist = distances if distances is not None else strut_distances(g.nodes, g.struts)
     for d in diameters:
         elements = g.elements_of(np.unique(pairs[dist < d]))
-        if len(elements) <= share * n_elements:
+        if len(elements) <= CROWDED_SHARE * n_elements:
             return float(d), elements
     return float("nan"), np.zeros(0, dtype=np.int64)
 
