@@ -14,6 +14,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from datetime import UTC
 from enum import Enum, StrEnum
 from pathlib import Path
 
@@ -69,6 +70,7 @@ class Result:
     files: dict[str, Path] = field(default_factory=dict)
     prepared: Prepared | None = None
     skins: SkinPlan | None = None
+    preview: object | None = None  # cqcell.mesh_out.preview.Preview: a light mesh for viewers
 
 
 def _timed(report: dict, name: str):
@@ -457,8 +459,20 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))} | how
     res.stl_check = check
     res.stl_mesh = mesh
+    res.preview = _preview(g, layout.R if with_nodes else None, skinned, cfg.units.value)
     if res.solid is not None:
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
+
+
+def _preview(g, node_radius, skinned, units: str):
+    """The light mesh viewers draw: the lattice's primitives, and its skins see-through."""
+    from .mesh_out.preview import lattice_preview
+
+    skins = []
+    if skinned is not None:
+        meshes = [skinned.part] if skinned.part is not None else [s.mesh for s in skinned.slabs]
+        skins = [(m.vertices, m.faces) for m in meshes]
+    return lattice_preview(g.nodes, g.struts, g.radii_ends, node_radius, skins, units)
 
 
 _TASK_CHECK_STRUTS = 2000  # smaller files are checked here: starting workers would cost more than the overlap saves
@@ -539,8 +553,12 @@ def write_outputs(
     step_name: str = "lattice.step",
     figures: bool = False,
     engine: Engine | None = None,
+    started: float | None = None,
 ) -> None:
-    """Write every file of the stages that ran, each verified first; the STEP check is collected last, as it may still run."""
+    """Write every file of the stages that ran, each verified first; the STEP check is collected last, as it may still run.
+
+    ``started`` is the ``time.perf_counter()`` of the run's start, for the report's run time.
+    """
     cfg, mesh = res.config, res.mesh
     files.write_obj(stage.path("surface_mesh.obj"), mesh.points, mesh.quads, mesh.tris, "cqcell surface mesh")
     last = res.offsets.layers[-1]
@@ -611,10 +629,13 @@ def write_outputs(
             )
     if engine is not None:
         res.report["memory_peak_mb"] = engine.peak_memory_mb()
+    _mass(res)
+    if started is not None:
+        res.report.setdefault("run", {})["seconds"] = round(time.perf_counter() - started, 2)
     files.write_json(stage.path("report.json"), res.report)
     from .report.html import write_report
 
-    write_report(stage.tmp, res.report)  # with whatever figures were drawn
+    write_report(stage.tmp, res.report, res.preview)  # with whatever figures were drawn
 
 
 def compression_model(res: Result) -> tuple[str, dict, float, object]:
@@ -643,6 +664,29 @@ def check_cell(cfg: Config) -> None:
     get_template(cfg.cell, cfg.templates)
 
 
+def _run_info(surface_input) -> dict:
+    """What was run, by which cqcell, when: the report's header."""
+    from datetime import datetime
+
+    from . import __version__
+
+    if isinstance(surface_input, (str, os.PathLike)):
+        name = Path(surface_input).name
+    else:
+        name = f"a {type(surface_input).__module__.split('.')[0]} {type(surface_input).__name__}"
+    return {"input": name, "cqcell": __version__, "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def _mass(res: Result) -> None:
+    """The mass of what was built, in the run's material, once its volume is known."""
+    from .sandwich import mass_g
+
+    r = res.report
+    volume = r.get("skins", {}).get("total_volume") or r.get("brep", {}).get("volume") or r.get("stl", {}).get("volume")
+    if volume:
+        r["mass_g"] = mass_g(volume, res.config.material, res.config.units.value)
+
+
 def run(
     surface_input, cfg: Config, out_dir: str | os.PathLike | None, until: Stage = Stage.LATTICE, progress=None, figures: bool = True
 ) -> Result:
@@ -651,13 +695,17 @@ def run(
     cfg.validate()
     if until is not Stage.MESH:
         check_cell(cfg)
+    started = time.perf_counter()
     stage = Staging(out_dir) if out_dir is not None else None
     res: Result | None = None
     engine = Engine(cfg.scheduler, cfg.workers)
     try:
         if engine.remote:
             engine.client()  # an unreachable scheduler stops the run before any work
-        report: dict = {"config": {k: (v.value if isinstance(v, Enum) else v) for k, v in cfg.__dict__.items()}}
+        report: dict = {
+            "run": _run_info(surface_input),
+            "config": {k: (v.value if isinstance(v, Enum) else v) for k, v in cfg.__dict__.items()},
+        }
         with _timed(report, "read"):
             prepared = prepare(surface_input, cfg)
         res = mesh_stage(prepared, cfg, report)
@@ -668,7 +716,7 @@ def run(
         if until is Stage.LATTICE:
             solid_stage(res, progress, stage, engine)
         if stage is not None:
-            write_outputs(res, stage, figures=figures, engine=engine)
+            write_outputs(res, stage, figures=figures, engine=engine, started=started)
             res.files = stage.commit()
         return res
     except BaseException:
