@@ -14,5 +14,7 @@ surface = cq.Workplane("XY").cylinder(24, 30, angle=60).faces("%CYLINDER")
 
 lattice = surface.cqcellLattice(cell_size=6.0, offset=5.0, cell="bcc", strut_diameter=0.9, angle_criterion=0.6)
 
-show_object(lattice, name="lattice", options={"color": "steelblue"})  # noqa: F821
+# The preview is cqcell's own light mesh, drawn at once; show_object(lattice) would have CQ-editor
+# mesh the fused B-rep for display, which takes longer than building it. lattice.val() is the solid.
+show_object(lattice.preview, name="lattice", options={"color": "steelblue"})  # noqa: F821
 show_object(surface, name="surface", options={"alpha": 0.7})  # noqa: F821

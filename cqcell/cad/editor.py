@@ -10,16 +10,76 @@ import numpy as np
 from .solids import compound, strut_solid
 
 
+class LatticePreview(cq.Workplane):
+    """A light view of a lattice that CQ-editor, OCP CAD Viewer and notebooks draw at once.
+
+    Its one object is a ``cq.Compound`` of surfaceless faces carrying cqcell's
+    own low-poly mesh (see :mod:`cqcell.cad.display`), so no viewer meshes
+    the B-rep. ``preview.mesh`` is that mesh as arrays, ``preview.trimesh``
+    as a ``trimesh.Trimesh`` and ``preview.solid`` the full fused solid.
+    """
+
+    mesh = None  # cqcell.mesh_out.preview.Preview
+    solid: cq.Shape | None = None
+
+    @property
+    def trimesh(self):
+        import trimesh
+
+        v, f = self.mesh.merged()
+        return trimesh.Trimesh(v, f, process=False)
+
+    def _repr_javascript_(self):
+        return None  # CadQuery's repr meshes the shape; the HTML view below draws the mesh as it is
+
+    def _repr_html_(self) -> str:
+        import html
+
+        from ..report.viewer import standalone_html
+
+        page = standalone_html(self.mesh, height="440px")
+        return f'<iframe srcdoc="{html.escape(page, quote=True)}" style="width:100%;height:480px;border:0"></iframe>'
+
+
+def make_preview(mesh, solid: cq.Shape | None) -> LatticePreview:
+    """Wrap a :class:`~cqcell.mesh_out.preview.Preview` for viewers."""
+    from .display import mesh_compound
+
+    wp = LatticePreview(obj=None)
+    wp.objects = [mesh_compound([(p.vertices, p.faces) for p in mesh.parts])]
+    wp.mesh = mesh
+    wp.solid = solid
+    return wp
+
+
 class LatticeWorkplane(cq.Workplane):
     """A ``cq.Workplane`` holding the fused lattice solid, plus the arrays that made it.
 
-    ``show_object(result)`` shows the solid; ``result.assembly`` groups the
-    struts by layer; ``result.surface_mesh``, ``result.offset_points``,
-    ``result.graph`` and ``result.stl_mesh`` hold the intermediate stages.
+    ``result.val()`` is the solid (a Compound of Solids for several bodies).
+    ``show_object(result.preview)`` draws the lattice at once in CQ-editor or
+    OCP CAD Viewer; ``show_object(result)`` meshes the full B-rep for display,
+    which takes longer than building it. In a notebook, ``result`` itself is
+    shown by the light view. ``result.assembly`` groups the struts by layer;
+    ``result.surface_mesh``, ``result.offset_points``, ``result.graph`` and
+    ``result.stl_mesh`` hold the intermediate stages.
     """
 
     pipeline = None  # cqcell.pipeline.Result
     assembly: cq.Assembly | None = None
+    _preview: LatticePreview | None = None
+
+    @property
+    def preview(self) -> LatticePreview | None:
+        """The light view (built on first use); None when the run made no mesh."""
+        if self._preview is None and self.pipeline is not None and self.pipeline.preview is not None:
+            self._preview = make_preview(self.pipeline.preview, self.objects[0] if self.objects else None)
+        return self._preview
+
+    def _repr_javascript_(self):
+        return None if self.preview is not None else super()._repr_javascript_()
+
+    def _repr_html_(self):
+        return None if self.preview is None else self.preview._repr_html_()
 
     @property
     def surface_mesh(self):
