@@ -139,6 +139,13 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
     out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
     out.add_argument(
+        "--3mf-beams",
+        dest="beams_3mf",
+        action="store_true",
+        default=None,
+        help="also write lattice_beams.3mf: nodes, beams and radii (3MF Beam Lattice extension, for nTop and Netfabb; not PrusaSlicer)",
+    )
+    out.add_argument(
         "--figures",
         choices=["png", "none"],
         default="png",
@@ -224,6 +231,7 @@ _FLAG_TO_FIELD = {
     "templates": "templates",
     "max_cells": "max_cells",
     "stl_only": "stl_only",
+    "beams_3mf": "beams_3mf",
     "segments": "segments",
     "workers": "workers",
     "scheduler": "scheduler",

@@ -140,6 +140,9 @@ class Config:
         Refuse jobs estimated above this many cells.
     stl_only : bool
         Skip the B-rep: STL and 3MF only.
+    beams_3mf : bool
+        Also write ``lattice_beams.3mf``: nodes, beams and radii in the 3MF
+        Beam Lattice extension, for lattice-native tools (nTop, Netfabb).
     segments : int
         Sides of each strut's polygon in the STL.
     workers : int or None
@@ -201,6 +204,7 @@ class Config:
     templates: str | None = None
     max_cells: int = 100_000
     stl_only: bool = False
+    beams_3mf: bool = False
     segments: int = 24
     workers: int | None = None
     scheduler: str | None = None

@@ -54,8 +54,11 @@ LATTICE_DOC = (
     Returns
     -------
     cqcell.cad.editor.LatticeWorkplane
-        A ``cq.Workplane`` with the fused solid (``show_object`` it), plus
-        ``.assembly``, ``.surface_mesh``, ``.graph``, ``.stl_mesh`` and ``.report``.
+        A ``cq.Workplane`` with the fused solid (``.val()``: one ``cq.Solid``,
+        or a Compound of Solids for several bodies), plus ``.preview`` (a
+        light mesh that CQ-editor, OCP CAD Viewer and notebooks draw at once:
+        ``show_object(lat.preview)``), ``.assembly``, ``.surface_mesh``,
+        ``.graph``, ``.stl_mesh`` and ``.report``.
 
     Raises
     ------

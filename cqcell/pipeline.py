@@ -590,6 +590,8 @@ def write_outputs(
         if stl_name == "lattice.stl":
             with _timed(res.report, "write_3mf"):
                 write_mesh(res.stl_mesh, stage.path("lattice.3mf"), cfg.units.value, res.stl_check)
+    if cfg.beams_3mf and res.graph is not None:
+        _write_beams(res, stage.path("lattice_beams.3mf"))
     if cfg.fem and res.graph is not None:
         from .fem import cells_model
 
@@ -662,6 +664,24 @@ def solve_compression(model: tuple[str, dict, float, object]) -> dict:
 def check_cell(cfg: Config) -> None:
     """Load the unit cell before any work, so that a bad name or template file stops the run at once."""
     get_template(cfg.cell, cfg.templates)
+
+
+def _write_beams(res: Result, path: Path) -> None:
+    """``lattice_beams.3mf``, read back with lib3mf before it counts as written."""
+    from .mesh_out.beams_3mf import read_beams_3mf, write_beams_3mf
+    from .truss.nodes import node_radii
+
+    g, cfg = res.graph, res.config
+    balls = node_radii(g.nodes, g.struts, g.radii_ends, cfg.node_scale) if cfg.nodes is NodeMode.SPHERE else None
+    with _timed(res.report, "write_beams"):
+        write_beams_3mf(path, g.nodes, g.struts, g.radii_ends, balls, cfg.units.value)
+        back = read_beams_3mf(path)
+    ok = len(back.beams) == len(g.struts) and np.allclose(back.radii, g.radii_ends, rtol=1e-6)
+    res.report["beams_3mf"] = {"beams": len(back.beams), "balls": len(back.balls), "ball_mode": back.ball_mode, "reads_back": bool(ok)}
+    if not ok:
+        from .errors import ExportError
+
+        raise ExportError(f"{path.name} did not read back with its {len(g.struts)} beams and their radii")
 
 
 def _run_info(surface_input) -> dict:

@@ -301,6 +301,15 @@ def check_rows(report: dict) -> list[tuple[str, bool, str]]:
         )
         out.append(("STL has the expected shells", stl["bodies"] == stl["expected_bodies"], f"{stl['bodies']} of {stl['expected_bodies']}"))
         out.append(("no trapped voids (powder or resin escapes)", stl["cavities"] == 0, f"{stl['cavities']} enclosed void(s)"))
+    beams = report.get("beams_3mf")
+    if beams:
+        out.append(
+            (
+                "beam 3MF reads back with every beam and radius (lib3mf)",
+                bool(beams["reads_back"]),
+                f"{beams['beams']:,} beams, {beams['balls']:,} balls",
+            )
+        )
     if "stl_volume_over_step" in brep:
         r = brep["stl_volume_over_step"]
         out.append(("STL and STEP volumes agree within 1 %", abs(r - 1) <= 0.01, f"ratio {r:.4f}"))
