@@ -28,8 +28,19 @@ def beams_run(tmp_path_factory):
     return out
 
 
+def test_writing_keeps_the_callers_locale(tmp_path):
+    import locale
+
+    from cqcell.mesh_out.beams_3mf import write_beams_3mf
+
+    before = locale.setlocale(locale.LC_ALL)
+    write_beams_3mf(tmp_path / "b.3mf", np.eye(3), np.array([[0, 1], [1, 2]]), np.full((2, 2), 0.1), None)
+    read_beams_3mf(tmp_path / "b.3mf")
+    assert locale.setlocale(locale.LC_ALL) == before  # lib3mf sets "C", which made Python read files as ASCII
+
+
 def test_beam_file_holds_the_lattice_graph(beams_run):
-    lat = json.loads((beams_run / "lattice.json").read_text())
+    lat = json.loads((beams_run / "lattice.json").read_text(encoding="utf-8"))
     nodes, struts, ends = np.array(lat["nodes"]), np.array(lat["struts"]), np.array(lat["radii_ends"])
     b = read_beams_3mf(beams_run / "lattice_beams.3mf")
     assert BEAM_NS in b.required and b.units == "Inch"
@@ -45,8 +56,8 @@ def test_beam_file_holds_the_lattice_graph(beams_run):
     assert np.all(b.ball_radii >= rmax[b.balls] - 1e-12)
     # Much smaller than the triangle mesh of the same lattice.
     assert (beams_run / "lattice_beams.3mf").stat().st_size * 20 < (beams_run / "lattice.3mf").stat().st_size
-    rep = json.loads((beams_run / "report.json").read_text())
-    assert rep["beams_3mf"]["reads_back"] and "lattice_beams.3mf" in (beams_run / "report.html").read_text()
+    rep = json.loads((beams_run / "report.json").read_text(encoding="utf-8"))
+    assert rep["beams_3mf"]["reads_back"] and "lattice_beams.3mf" in (beams_run / "report.html").read_text(encoding="utf-8")
 
 
 def test_a_reader_without_the_extension_refuses_the_file(beams_run, tmp_path):

@@ -45,7 +45,7 @@ class _Links(HTMLParser):
 
 
 def test_page_has_summary_links_units_and_no_raw_keys(run_dir):
-    page = (run_dir / "report.html").read_text()
+    page = (run_dir / "report.html").read_text(encoding="utf-8")
     p = _Links()
     p.feed(page)
     assert any(m.get("name") == "viewport" for m in p.meta)
@@ -59,7 +59,7 @@ def test_page_has_summary_links_units_and_no_raw_keys(run_dir):
     # Values carry units, and no key of report.json is shown raw.
     text = re.sub(r"<script>.*?</script>", "", page, flags=re.S)
     assert "mm³" in text and " mm<" in text and " s<" in text
-    report = json.loads((run_dir / "report.json").read_text())
+    report = json.loads((run_dir / "report.json").read_text(encoding="utf-8"))
     raw = {k for sec in ("lattice", "stl", "mesh", "timings_s") for k in report[sec] if "_" in k}
     shown = {k for k in raw if re.search(rf">{k}<", text)}
     assert not shown, shown

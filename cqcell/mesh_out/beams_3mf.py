@@ -9,8 +9,10 @@ printing nothing.
 
 from __future__ import annotations
 
+import locale
 import os
 import zipfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +21,16 @@ import numpy as np
 _UNITS = {"mm": "MilliMeter", "inch": "Inch"}
 #: Namespace of the beam lattice extension, which the model must list as required.
 BEAM_NS = "http://schemas.microsoft.com/3dmanufacturing/beamlattice/2017/02"
+
+
+@contextmanager
+def _kept_locale():
+    """lib3mf's writer sets the C locale for its number format; the caller's (and Python's file encoding) is put back."""
+    saved = locale.setlocale(locale.LC_ALL)
+    try:
+        yield
+    finally:
+        locale.setlocale(locale.LC_ALL, saved)
 
 
 def write_beams_3mf(
@@ -67,7 +79,8 @@ def write_beams_3mf(
     model.AddBuildItem(obj, w.GetIdentityTransform())
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    model.QueryWriter("3mf").WriteToFile(str(tmp))
+    with _kept_locale():
+        model.QueryWriter("3mf").WriteToFile(str(tmp))
     os.replace(tmp, path)
 
 
@@ -107,7 +120,8 @@ def read_beams_3mf(path: str | os.PathLike) -> BeamFile:
 
     w = lib3mf.get_wrapper()
     model = w.CreateModel()
-    model.QueryReader("3mf").ReadFromFile(str(path))
+    with _kept_locale():
+        model.QueryReader("3mf").ReadFromFile(str(path))
     it = model.GetMeshObjects()
     it.MoveNext()
     obj = it.GetCurrentMeshObject()

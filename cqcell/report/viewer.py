@@ -73,7 +73,7 @@ _SCRIPT = r"""
 @cache
 def _vendor() -> str:
     root = files("cqcell.report") / "vendor"
-    return (root / "three.min.js").read_text() + "\n" + (root / "OrbitControls.js").read_text()
+    return (root / "three.min.js").read_text(encoding="utf-8") + "\n" + (root / "OrbitControls.js").read_text(encoding="utf-8")
 
 
 def _b64(a: np.ndarray, dtype) -> str:
