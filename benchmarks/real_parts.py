@@ -177,6 +177,9 @@ def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool, t
     if step:
         chk = rep["brep"]["step_reimport"]
         row["step_check"] = f"{chk['solids']} solid(s), valid {chk['valid']}, ok {chk['ok']}"
+        row["step_curves"] = bool(chk.get("parameter_curves"))
+        if row["step_curves"]:
+            row["step_check"] += ", rewritten with parameter curves"
     return row
 
 
@@ -232,7 +235,15 @@ def main(argv: list[str] | None = None) -> int:
     ok = sum(r["status"] == 0 for r in rows)
     print(
         f"\n{ok} of {len(rows)} parts gave a lattice; stitched STL fell back to one batch union on "
-        f"{sum(r.get('stl_method') == 'batch union' for r in rows)}"
+        f"{sum(r.get('stl_method') == 'batch union' for r in rows)}; "
+        f"{sum(bool(r.get('step_curves')) for r in rows)} of {sum(bool(r.get('step')) and r['status'] == 0 for r in rows)} STEP files "
+        "needed their parameter curves to re-import"
+    )
+    stl_only = [r for r in rows if not r.get("step") and r["status"] == 0]
+    slow = [r for r in stl_only if r["seconds"] > 30]
+    print(
+        f"target (#20): every --stl-only part <= 30 s: {len(stl_only) - len(slow)} of {len(stl_only)} meet it"
+        + (f"; slowest {max(r['seconds'] for r in slow):.0f} s" if slow else "")
     )
     (out / "real_parts.json").write_text(json.dumps(rows, indent=1))
     if args.out is None:

@@ -139,6 +139,13 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
     out.add_argument("--stl-only", action="store_true", default=None, help="skip the B-rep: STL and 3MF only")
     out.add_argument(
+        "--trim",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="cut node spheres and strut ends back to the layer (surface, outer offset, open edges); "
+        "default on for closed parts and with skins, off for open surfaces",
+    )
+    out.add_argument(
         "--3mf-beams",
         dest="beams_3mf",
         action="store_true",
@@ -232,6 +239,7 @@ _FLAG_TO_FIELD = {
     "max_cells": "max_cells",
     "stl_only": "stl_only",
     "beams_3mf": "beams_3mf",
+    "trim": "trim",
     "segments": "segments",
     "workers": "workers",
     "scheduler": "scheduler",

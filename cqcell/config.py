@@ -140,6 +140,13 @@ class Config:
         Refuse jobs estimated above this many cells.
     stl_only : bool
         Skip the B-rep: STL and 3MF only.
+    trim : bool or None
+        Cut node spheres and strut ends back to the cells' envelope (the
+        surface side, the outer offset and the open edges), so that the
+        lattice stays inside its layer; each cut is a half-space on one
+        sphere or strut piece. None (default): on for closed parts and with
+        skins (there only at the open edges: on a skin's side the nodes sit
+        inside the skin), off for open surfaces.
     beams_3mf : bool
         Also write ``lattice_beams.3mf``: nodes, beams and radii in the 3MF
         Beam Lattice extension, for lattice-native tools (nTop, Netfabb).
@@ -204,6 +211,7 @@ class Config:
     templates: str | None = None
     max_cells: int = 100_000
     stl_only: bool = False
+    trim: bool | None = None
     beams_3mf: bool = False
     segments: int = 24
     workers: int | None = None

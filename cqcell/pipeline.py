@@ -394,6 +394,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         pieces = skinned.bodies  # the skins join every piece of a body's lattice
     report["lattice"]["pieces"] = pieces
     with_nodes = cfg.nodes is NodeMode.SPHERE
+    trim = _trim_plan(res, layout)
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
 
@@ -403,7 +404,17 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             seams = seam_directions(res.surface, g, res.skins)
         with _timed(report, "brep"):
             fused = fuse_lattice(
-                g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout, bodies=lattice_n, seams=seams
+                g.nodes,
+                g.struts,
+                g.radii_ends,
+                with_nodes,
+                cfg.node_scale,
+                engine,
+                progress,
+                layout,
+                bodies=lattice_n,
+                seams=seams,
+                trim=trim,
             )
         lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
         if skinned is not None:
@@ -431,7 +442,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     from .mesh_out.stl import lattice_mesh
 
     with _timed(report, "stl"):
-        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine)
+        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
     check = how.pop("check")
     if how.get("cavities_filled"):
         log.warning(
@@ -462,6 +473,29 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     res.preview = _preview(g, layout.R if with_nodes else None, skinned, cfg.units.value)
     if res.solid is not None:
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
+
+
+def _trim_plan(res: Result, layout):
+    """The cuts of ``--trim`` (None when it is off), and their counts in the report."""
+    cfg, g = res.config, res.graph
+    skins = res.skins if res.skins is not None and res.skins.any else None
+    on = cfg.trim if cfg.trim is not None else (skins is not None or all(b.closed for b in res.prepared.bodies) if res.prepared else False)
+    res.report["trim"] = {"on": bool(on), "default": cfg.trim is None}
+    if not on:
+        return None
+    from .truss.trim import trim_plan
+
+    kinds = ["side"]
+    if skins is None or skins.outer <= 0:
+        kinds.append("surface")
+    if skins is None or (skins.inner <= 0 and skins.core is None):
+        kinds.append("outer")
+    c = res.cells
+    layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
+    with _timed(res.report, "trim"):
+        plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, tuple(kinds))
+    res.report["trim"] |= plan.stats | {"at": kinds}
+    return plan
 
 
 def _preview(g, node_radius, skinned, units: str):

@@ -119,10 +119,10 @@ def test_cq_editor_script_runs_headless_through_cqgi():
     src = (ROOT / "examples" / "cq_editor_lattice.py").read_text()
     result = cqgi.parse(src).build()
     assert result.success, result.exception
-    lattice = result.results[0].shape
-    solid = lattice.val()
-    assert solid.isValid() and solid.Volume() > 0
-    assert len(lattice.solids().vals()) == 1
+    shown = result.results[0].shape  # the example shows the light preview; the solid is one attribute away
+    solid = shown.solid
+    assert solid.isValid() and solid.Volume() > 0 and len(solid.Solids()) == 1
+    assert shown.mesh.triangles > 0 and len(shown.vals()) == 1
 
 
 def test_api_returns_workplane_with_assembly():

@@ -38,6 +38,7 @@ from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
+from ..truss.trim import TrimPlan, crosses, sphere_crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import material_seam_frame, reads_back, seam_broken
 from .solids import (
@@ -48,6 +49,7 @@ from .solids import (
     seam_clearance,
     sphere_frame,
     strut_solid,
+    trimmed,
     volume,
     without_cavities,
 )
@@ -121,7 +123,10 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     parts = []
     turned = 0  # spheres a material seam frame was found for
     hints = [sp[2] if len(sp) > 2 else None for sp in spheres]
+    sphere_cuts = [sp[3] if len(sp) > 3 else [] for sp in spheres]
+    stub_cuts = [st[4] if len(st) > 4 else [] for st in stubs]
     spheres = [(sp[0], sp[1]) for sp in spheres]
+    stubs = [st[:4] for st in stubs]
     for i, (c, r) in enumerate(spheres):
         # A strut that starts at this sphere's centre (one whole inside the hub) points to its far end.
         dirs = np.array([m - c if np.linalg.norm(m - c) > 1e-12 * r else e - c for m, e, _, _ in stubs]).reshape(-1, 3)
@@ -143,10 +148,13 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
             if alternative >= len(frames):
                 return None
             frame = frames[alternative]
-        parts.append(node_solid(c, r, frame))
+        parts.append(trimmed(node_solid(c, r, frame), sphere_cuts[i], c, 2 * r) if sphere_cuts[i] else node_solid(c, r, frame))
     if alternative == -2 and not turned:
         return None  # the same parts as alternative -1
-    return parts + [strut_solid(m, e, rm, re) for m, e, rm, re in stubs]
+    for (m, e, rm, re), cuts in zip(stubs, stub_cuts):
+        piece = strut_solid(m, e, rm, re)
+        parts.append(trimmed(piece, cuts, 0.5 * (m + e), np.linalg.norm(e - m) + 2 * max(rm, re)) if cuts else piece)
+    return parts
 
 
 def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float) -> TopoDS_Shape | None:
@@ -216,6 +224,7 @@ def fuse_lattice(
     direct: bool = True,
     bodies: int = 1,
     seams: dict[int, np.ndarray] | None = None,
+    trim: TrimPlan | None = None,
 ) -> FuseResult:
     """Build and fuse the lattice into valid solids, one per connected piece of the lattice.
 
@@ -245,6 +254,9 @@ def fuse_lattice(
     seams : dict or None
         Node -> direction (3,) that its sphere's seam should face where
         possible: into a skin, which hides it (:func:`hidden_seam_frames`).
+    trim : TrimPlan or None
+        Cuts at the cells' envelope (``--trim``): its nodes are built as
+        hubs, each sphere and strut piece cut before the hub's boolean.
 
     Returns
     -------
@@ -257,41 +269,56 @@ def fuse_lattice(
         u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
         prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
-        frames = sphere_frames(struts, u, t, rho, clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN), prefer)
+        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
+        if trim is not None:
+            clean &= ~trim.forced
+        frames = sphere_frames(struts, u, t, rho, clean, prefer)
     try:
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim)
     except CadError as exc:
         if not frames:
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams, trim)
 
 
-def _hub_jobs(nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, seams: dict | None = None) -> list:
-    """One job per hub that has a node not built directly: its spheres (with a seam direction, if any) and the half-struts that leave it."""
+def _hub_jobs(
+    nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, seams: dict | None = None, trim: TrimPlan | None = None
+) -> list:
+    """One job per hub that has a node not built directly: its spheres (with a seam direction, if any) and the half-struts that leave it.
+
+    With ``trim``, each sphere and half-strut carries the cuts that reach it.
+    """
     R, A, B, M, rA, rB, rM, labels = lay.R, lay.A, lay.B, lay.M, lay.r_A, lay.r_B, lay.r_M, lay.labels
+    tol = 1e-6 * float(np.median(lay.length))
+
+    def stub(k, p0, p1, r0, r1):
+        cuts = [] if trim is None else [c for c in trim.strut_cuts[k] if crosses(c, p0, p1, r0, r1, tol)]
+        return (p0, p1, r0, r1, cuts) if cuts else (p0, p1, r0, r1)
+
     groups: dict[int, tuple[list, list]] = {}
     for v in np.unique(struts).tolist():
         if clean[v]:
             continue
         sp, _ = groups.setdefault(int(labels[v]), ([], []))
         if with_nodes:
-            sp.append((nodes[v], float(R[v]), (seams or {}).get(v)))
+            cuts = [] if trim is None else [c for c in trim.node_cuts[v] if sphere_crosses(c, nodes[v], float(R[v]), tol)]
+            sp.append((nodes[v], float(R[v]), (seams or {}).get(v), cuts))
     for k, (a, b) in enumerate(struts.tolist()):
         la, lb = int(labels[a]), int(labels[b])
         if la == lb:
             if la in groups:  # inside one hub: the whole strut belongs to it
-                groups[la][1].append((nodes[a], nodes[b], float(radii_ends[k, 0]), float(radii_ends[k, 1])))
+                groups[la][1].append(stub(k, nodes[a], nodes[b], float(radii_ends[k, 0]), float(radii_ends[k, 1])))
             continue
         if la in groups:
-            groups[la][1].append((M[k], A[k], float(rM[k]), float(rA[k])))
+            groups[la][1].append(stub(k, M[k], A[k], float(rM[k]), float(rA[k])))
         if lb in groups:
-            groups[lb][1].append((M[k], B[k], float(rM[k]), float(rB[k])))
+            groups[lb][1].append(stub(k, M[k], B[k], float(rM[k]), float(rB[k])))
     return [groups[k] for k in sorted(groups)]
 
 
 def _fuse(
-    nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, engine, progress, bodies: int = 1, seams=None
+    nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, engine, progress, bodies: int = 1, seams=None, trim=None
 ) -> FuseResult:
     """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
@@ -302,7 +329,7 @@ def _fuse(
     for _ in range(3):
         clean = np.zeros(len(nodes), dtype=bool)
         clean[list(frames)] = True
-        jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams)
+        jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams, trim)
         total = len(jobs) + len(frames)
         batch = _Hubs(engine, jobs, fuzzy)
         try:

@@ -9,16 +9,19 @@ from __future__ import annotations
 
 import numpy as np
 from OCP.BRep import BRep_Builder
+from OCP.BRepAlgoAPI import BRepAlgoAPI_Common, BRepAlgoAPI_Cut
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid
 from OCP.BRepCheck import BRepCheck_Analyzer
 from OCP.BRepClass3d import BRepClass3d
 from OCP.BRepGProp import BRepGProp
-from OCP.BRepPrimAPI import BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
+from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
 from OCP.GProp import GProp_GProps
 from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
+
+from ..errors import CadError
 
 
 def strut_solid(p0: np.ndarray, p1: np.ndarray, r0: float, r1: float | None = None) -> TopoDS_Shape:
@@ -51,6 +54,36 @@ def node_solid(p: np.ndarray, r: float, frame: tuple[np.ndarray, np.ndarray] | N
     a, x = frame
     ax = gp_Ax2(gp_Pnt(*map(float, p)), gp_Dir(*map(float, a)), gp_Dir(*map(float, x)))
     return BRepPrimAPI_MakeSphere(ax, float(r)).Shape()
+
+
+def _half_space(n: np.ndarray, c: float, centre: np.ndarray, size: float) -> TopoDS_Shape:
+    """A box standing for {x : n·x ≥ c} within ``size`` of ``centre``."""
+    n = np.asarray(n, float) / np.linalg.norm(n)
+    x = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    x /= np.linalg.norm(x)
+    y = np.cross(n, x)
+    foot = np.asarray(centre, float) - (n @ centre - c) * n
+    corner = foot - size * x - size * y
+    return BRepPrimAPI_MakeBox(gp_Ax2(gp_Pnt(*corner), gp_Dir(*n), gp_Dir(*x)), 2 * size, 2 * size, 2 * size).Shape()
+
+
+def trimmed(shape: TopoDS_Shape, cuts: list[np.ndarray], centre: np.ndarray, size: float) -> TopoDS_Shape:
+    """``shape`` less what its cuts remove; a cut (k, 4) keeps the union of {x : n·x ≥ c} over its rows.
+
+    ``size`` bounds the shape's extent from ``centre``: each half-space is a box that large.
+    """
+    for cut in cuts:
+        if len(cut) == 1:
+            op = BRepAlgoAPI_Common(shape, _half_space(cut[0, :3], cut[0, 3], centre, size))
+        else:
+            removed = _half_space(-cut[0, :3], -cut[0, 3], centre, size)
+            for row in cut[1:]:
+                removed = BRepAlgoAPI_Common(removed, _half_space(-row[:3], -row[3], centre, size)).Shape()
+            op = BRepAlgoAPI_Cut(shape, removed)
+        if not op.IsDone():
+            raise CadError("a trim cut did not finish")
+        shape = op.Shape()
+    return shape
 
 
 def _candidate_frames() -> tuple[np.ndarray, np.ndarray]:

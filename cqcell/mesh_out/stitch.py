@@ -29,6 +29,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ..geometry import cross_rows, row_norms
 from ..truss.hubs import HubLayout, clean_nodes, end_rings
+from ..truss.trim import TrimPlan, crosses, sphere_crosses
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +81,14 @@ class _Builder:
 
 
 def stitched_lattice(
-    nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, with_nodes: bool, segments: int = 24, engine=None
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    layout: HubLayout,
+    with_nodes: bool,
+    segments: int = 24,
+    engine=None,
+    trim: TrimPlan | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Vertices and triangles of the lattice surface.
 
@@ -96,6 +104,10 @@ def stitched_lattice(
         Sides of each strut's polygon.
     engine : cqcell.engine.Engine or None
         Where the hub unions run, in chunks, once there are enough; None: here.
+    trim : TrimPlan or None
+        Cuts at the cells' envelope: its nodes become union hubs, each piece
+        cut before the union; a strut in the envelope is a half prism whose
+        flat side lies in its axis plane, so its two hubs share one half ring.
 
     Returns
     -------
@@ -116,6 +128,8 @@ def stitched_lattice(
     F = strut_frames(u)
     ang = 2 * np.pi * np.arange(n) / n
     circle = np.cos(ang)[None, :, None] * F[:, None, :, 0] + np.sin(ang)[None, :, None] * F[:, None, :, 1]  # (m, n, 3)
+    if trim is not None and trim.axis_planes.any():
+        circle = _sector_rings(circle, u, trim, n)
     unit, ks = sphere_points(n)
     gap = 2 * np.pi / n  # angular sample spacing on the sphere
 
@@ -123,6 +137,8 @@ def stitched_lattice(
     Rs = ks * layout.R
     t_end, rho_end = end_rings(struts, k * radii_ends, Rs, h)
     clean = clean_nodes(len(nodes), struts, layout.labels, h, u, t_end, rho_end, 0.02 * gap) if with_nodes else np.zeros(len(nodes), bool)
+    if trim is not None:
+        clean &= ~trim.forced
     layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
     unions: dict = {}  # hub unions by their pieces, so that a retry unites only the hubs it changed
     merged_struts = 0
@@ -130,7 +146,7 @@ def stitched_lattice(
         split = layout.split(struts)
         try:
             v, f, stats = _assemble(
-                nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine
+                nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine, trim
             )
             return v, f, stats | {"struts_merged_into_hubs": merged_struts}
         except _NodeFailed as exc:
@@ -161,7 +177,35 @@ class _HubFailed(Exception):
         self.struts = struts
 
 
-def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine=None):
+def _sector_rings(circle: np.ndarray, u: np.ndarray, trim: TrimPlan, n: int) -> np.ndarray:
+    """``circle`` with the struts in the envelope as the part of their ring that their axis planes keep.
+
+    One axis plane keeps a half ring: n points on the half circle, both ends
+    on the plane. Two (a strut along an envelope edge) keep a sector: the
+    axis point, then n - 1 points on its arc. Either way both hubs of the
+    strut share that ring, and its polygon stays convex.
+    """
+    out = circle.copy()
+    for s in np.flatnonzero(trim.axis_planes).tolist():
+        w = trim.strut_cuts[s][0][0, :3]
+        v = np.cross(w, u[s])  # v x w = u: the same turning sense as the full ring
+        lo, hi = 0.0, np.pi
+        for cut in trim.strut_cuts[s][1 : trim.axis_planes[s]]:
+            phi = np.arctan2(cut[0, :3] @ w, cut[0, :3] @ v)
+            lo, hi = max(lo, phi - np.pi / 2), min(hi, phi + np.pi / 2)
+        if hi - lo > np.pi - 1e-9:
+            theta = np.linspace(lo, hi, n)
+            out[s] = np.cos(theta)[:, None] * v + np.sin(theta)[:, None] * w
+        else:
+            theta = np.linspace(lo, hi, n - 1)
+            out[s, 0] = 0.0
+            out[s, 1:] = np.cos(theta)[:, None] * v + np.sin(theta)[:, None] * w
+    return out
+
+
+def _assemble(
+    nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine=None, trim=None
+):
     mesh = _Builder()
     rho_m = k * layout.r_M
     m = len(struts)
@@ -182,7 +226,7 @@ def _assemble(nodes, struts, radii_ends, layout, clean, split, u, circle, unit, 
     # Hub unions go to the workers first; the hulls are built here meanwhile.
     by_hub = _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k)
     workers = engine if _workers_help(engine) else None
-    unions_done = _start_unions(workers, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n)
+    unions_done = _start_unions(workers, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n, trim)
 
     # Tubes between the two rings each strut shows outside its hubs.
     start = np.where(clean[struts[:, 0], None], end_ring[:, 0], cut_ring)
@@ -325,17 +369,50 @@ def _hub_key(hub: dict) -> tuple:
     return (tuple(hub["nodes"]), tuple(s for s, *_ in hub["stubs"]), tuple(hub["whole"]))
 
 
-def _hub_spec(hub: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k) -> tuple[list, list]:
-    """What one hub's union needs, as plain arrays: spheres (centre (3,), radius) and prisms (ring0 (n, 3), ring1 (n, 3))."""
-    spheres = [(nodes[v], float(layout.R[v])) for v in hub["nodes"]] if layout.R.any() else []
+def _hub_spec(hub: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, trim=None) -> tuple[list, list]:
+    """What one hub's union needs, as plain arrays.
+
+    Spheres are (centre (3,), radius, cuts) and prisms (ring0 (n, 3), ring1 (n, 3), cuts); a cut is (j, 4) planes
+    (:class:`~cqcell.truss.trim.TrimPlan`), here only those that reach the piece.
+    """
+    tol = 1e-6 * float(np.median(layout.length))
+
+    def cuts_of(s, ring0, ring1, r0, r1):
+        if trim is None:
+            return []
+        cuts = trim.strut_cuts[s][trim.axis_planes[s] :]  # the axis planes are in the rings already
+        c0, c1 = ring0.mean(axis=0), ring1.mean(axis=0)
+        return [c for c in cuts if crosses(c, c0, c1, r0, r1, tol)]
+
+    spheres = []
+    if layout.R.any():
+        for v in hub["nodes"]:
+            cuts = [] if trim is None else [c for c in trim.node_cuts[v] if sphere_crosses(c, nodes[v], float(layout.R[v]), tol)]
+            spheres.append((nodes[v], float(layout.R[v]), cuts))
     prisms = []
     for s, sign, start, r_start in hub["stubs"]:
         ring_s = start + k * r_start * circle[s]
-        prisms.append((ring_s, cut_pts[s]) if sign > 0 else (cut_pts[s], ring_s))
+        r0, r1 = (r_start, layout.r_M[s]) if sign > 0 else (layout.r_M[s], r_start)
+        pair = (ring_s, cut_pts[s]) if sign > 0 else (cut_pts[s], ring_s)
+        prisms.append((*pair, cuts_of(s, *pair, k * r0, k * r1)))
     for s in hub["whole"]:
         a, b = struts[s]
-        prisms.append((nodes[a] + k * radii_ends[s, 0] * circle[s], nodes[b] + k * radii_ends[s, 1] * circle[s]))
+        pair = (nodes[a] + k * radii_ends[s, 0] * circle[s], nodes[b] + k * radii_ends[s, 1] * circle[s])
+        prisms.append((*pair, cuts_of(s, *pair, k * radii_ends[s, 0], k * radii_ends[s, 1])))
     return spheres, prisms
+
+
+def trimmed_manifold(part: m3.Manifold, cuts: list[np.ndarray], centre: np.ndarray, size: float) -> m3.Manifold:
+    """``part`` less what its cuts remove; a cut (j, 4) keeps the union of {x : n·x ≥ c} over its rows."""
+    for cut in cuts:
+        if len(cut) == 1:
+            part = part.trim_by_plane(cut[0, :3].tolist(), float(cut[0, 3]))
+            continue
+        removed = m3.Manifold.cube([2 * size] * 3, True).translate(np.asarray(centre, float).tolist())
+        for row in cut:
+            removed = removed.trim_by_plane((-row[:3]).tolist(), float(-row[3]))
+        part = part - removed
+    return part
 
 
 def unite_hubs(specs: list[tuple[list, list]], segments: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -344,8 +421,16 @@ def unite_hubs(specs: list[tuple[list, list]], segments: int) -> list[tuple[np.n
     s_scale = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)  # the polyhedron has the sphere's volume
     out = []
     for spheres, prisms in specs:
-        parts = [sphere.scale([s_scale * r] * 3).translate(np.asarray(c).tolist()) for c, r in spheres]
-        parts += [_prism(r0, r1) for r0, r1 in prisms]
+        parts = []
+        for c, r, *rest in spheres:
+            ball = sphere.scale([s_scale * r] * 3).translate(np.asarray(c).tolist())
+            parts.append(trimmed_manifold(ball, rest[0], c, 2 * r) if rest and rest[0] else ball)
+        for r0, r1, *rest in prisms:
+            piece = _prism(r0, r1)
+            if rest and rest[0]:
+                c0, c1 = r0.mean(axis=0), r1.mean(axis=0)
+                piece = trimmed_manifold(piece, rest[0], 0.5 * (c0 + c1), float(np.linalg.norm(c1 - c0)) + 2 * float(np.abs(r0 - c0).max()))
+            parts.append(piece)
         m = m3.Manifold.batch_boolean(parts, m3.OpType.Add).to_mesh64()
         out.append((np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts, dtype=np.int64)))
     return out
@@ -357,10 +442,10 @@ _MIN_TASK_HUBS = 256  # fewer unions are computed here: they take about 30 ms ea
 _MIN_TASK_WORKERS = 3
 
 
-def _start_unions(workers, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n):
+def _start_unions(workers, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n, trim=None):
     """Send the unions of the hubs not in ``unions`` to ``workers`` (an engine, or None: here); a callable that stores them in ``unions`` when done."""
     missing = [(key, hub) for hub in by_hub.values() if (key := _hub_key(hub)) not in unions]
-    specs = [_hub_spec(hub, nodes, struts, radii_ends, layout, circle, cut_pts, k) for _, hub in missing]
+    specs = [_hub_spec(hub, nodes, struts, radii_ends, layout, circle, cut_pts, k, trim) for _, hub in missing]
     keys = [key for key, _ in missing]
     if workers is None or len(specs) < _MIN_TASK_HUBS:
         return lambda: unions.update(zip(keys, unite_hubs(specs, n), strict=True))

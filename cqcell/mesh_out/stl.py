@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import connected_components
 from ..errors import ExportError
 from ..geometry import cross_rows, faces_touching, flip_flat_corners, gather, row_norms
 from ..truss.hubs import HubLayout
-from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames
+from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames, trimmed_manifold
 from .three_mf import write_3mf
 
 log = logging.getLogger(__name__)
@@ -62,6 +62,7 @@ def lattice_mesh(
     segments: int = 24,
     bodies: int = 1,
     engine=None,
+    trim=None,
 ) -> tuple[trimesh.Trimesh, dict]:
     """The checked, float32-safe lattice mesh: stitched, or one batch union if stitching fails its checks.
 
@@ -77,6 +78,8 @@ def lattice_mesh(
         Connected pieces the lattice has (one per input body, as a rule): the mesh must have as many shells.
     engine : cqcell.engine.Engine or None
         Where the hub unions run (:func:`stitched_lattice`).
+    trim : cqcell.truss.trim.TrimPlan or None
+        Cuts at the cells' envelope (``--trim``).
 
     Returns
     -------
@@ -86,7 +89,7 @@ def lattice_mesh(
     """
     length = float(np.median(layout.length))
     try:
-        v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments, engine)
+        v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments, engine, trim)
         # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
         v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
         mesh = trimesh.Trimesh(v, f, process=False)
@@ -102,7 +105,7 @@ def lattice_mesh(
     except StitchError as exc:
         reason = str(exc)
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
-    man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments)
+    man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
     mesh = clean_mesh(man, length)
     return _filled(mesh, check_mesh(mesh, bodies), bodies, {"method": "batch union", "stitch_failure": reason})
 
@@ -164,8 +167,9 @@ def lattice_manifold(
     radii_ends: np.ndarray,
     node_radius: np.ndarray | None,
     segments: int = 24,
+    trim=None,
 ) -> m3.Manifold:
-    """Union of strut prisms and node spheres.
+    """Union of strut prisms and node spheres, each cut by its trim cuts first (``trim``: a TrimPlan or None).
 
     Parameters
     ----------
@@ -192,14 +196,20 @@ def lattice_manifold(
             base = m3.Manifold.cylinder(1.0, 1.0, float(r1 / r0), segments)
             unit[key] = base
         M = np.column_stack([R[i] @ np.diag([r0, r0, h[i]]), p[i]])
-        parts.append(base.transform(M))
+        piece = base.transform(M)
+        if trim is not None and trim.strut_cuts[i]:
+            piece = trimmed_manifold(piece, trim.strut_cuts[i], 0.5 * (p[i] + q[i]), float(h[i] + 2 * max(r0, r1)))
+        parts.append(piece)
     if node_radius is not None:
         used = np.unique(struts)
         sphere = m3.Manifold.sphere(1.0, segments)
         ks = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)
         for v in used.tolist():
             s = ks * float(node_radius[v])
-            parts.append(sphere.scale([s, s, s]).translate(nodes[v].tolist()))
+            ball = sphere.scale([s, s, s]).translate(nodes[v].tolist())
+            if trim is not None and trim.node_cuts[v]:
+                ball = trimmed_manifold(ball, trim.node_cuts[v], nodes[v], 2 * s)
+            parts.append(ball)
     return m3.Manifold.batch_boolean(parts, m3.OpType.Add)
 
 

@@ -1,0 +1,357 @@
+"""Trimming the lattice to its layer: half-space cuts at the cells' envelope, piece by piece.
+
+Node spheres on the surface stand out below it by up to their radius, and
+those on the layer's edges stand out sideways. ``--trim`` cuts them back to
+the *envelope*: the faces of the cells that no other cell shares (the
+surface side, the outer offset, the open edges and the edges of left-out
+regions).
+
+* Each node whose sphere reaches an envelope face gets that face's plane;
+  the planes of parallel faces (within 2°) are merged, and two planes that
+  meet at a reflex crease of the envelope (a bracket's inner corner, or a
+  surface curving away, seen from the layer) form one cut that keeps the
+  union of their half-spaces.
+* A strut that lies in the envelope (both ends on it, its axis along it) is
+  cut by one plane through its axis, shared by both of its halves, so the
+  two hubs at its ends still meet in one (half) disc.
+* Every other plane cuts a strut's piece only where it crosses it. A node
+  with cuts, and both ends of a strut whose middle disc is cut, are built
+  as hubs: every cut is a small boolean on one piece, never one on the
+  whole lattice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+#: Faces of a hex (VTK order) and of a wedge: bottom, top, sides.
+_HEX_FACES = [(0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+_WEDGE_FACES = [(0, 1, 2, -1), (3, 4, 5, -1), (0, 1, 4, 3), (1, 2, 5, 4), (2, 0, 3, 5)]
+# Planes of faces closer than this are one plane; any larger angle keeps both, so that a sphere cut where a
+# flat face meets a tilted one stays inside both (an average plane left 0.12 of a 0.9 sphere out of the flat face).
+_MERGE_COS = np.cos(np.radians(2.0))
+
+
+@dataclass
+class TrimPlan:
+    """The cuts of a lattice; a cut is a (k, 4) array of planes (normal, offset) keeping ∪ {x : n·x ≥ c}.
+
+    Attributes
+    ----------
+    node_cuts : list of list of (k, 4) float
+        Cuts of each node's sphere, per node (n,).
+    strut_cuts : list of list of (k, 4) float
+        Cuts of each strut's pieces (m,), its axis planes first.
+    axis_planes : (m,) int
+        How many of a strut's cuts are planes through its axis (one where it
+        lies in an envelope face, two along an envelope edge).
+    forced : (n,) bool
+        Nodes that must be built as hubs.
+    """
+
+    node_cuts: list
+    strut_cuts: list
+    axis_planes: np.ndarray
+    forced: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+def envelope_faces(
+    points: np.ndarray,
+    hexes: np.ndarray,
+    wedges: np.ndarray,
+    kinds: tuple[str, ...] = ("surface", "outer", "side"),
+    hex_layer=None,
+    wedge_layer=None,
+    layers: int = 1,
+):
+    """The cells' faces that no other cell shares.
+
+    Parameters
+    ----------
+    points : (p, 3) float
+    hexes : (h, 8) int
+    wedges : (w, 6) int
+    kinds : tuple of str
+        Which faces to keep: ``surface`` (bottom faces of the first layer),
+        ``outer`` (top faces of the last layer), ``side`` (every other).
+    hex_layer, wedge_layer : (h,), (w,) int
+    layers : int
+
+    Returns
+    -------
+    corners : (f, 4) int
+        Face corners, -1 padded for triangles.
+    inward : (f, 3) float
+        Unit normal pointing into the face's cell.
+    """
+    rows, cells_c, kind = [], [], []
+    for cells, faces, layer in ((hexes, _HEX_FACES, hex_layer), (wedges, _WEDGE_FACES, wedge_layer)):
+        if not len(cells):
+            continue
+        centre = points[cells].mean(axis=1)
+        lay = np.zeros(len(cells), np.int64) if layer is None else np.asarray(layer)
+        for j, f in enumerate(faces):
+            idx = np.array([cells[:, i] if i >= 0 else np.full(len(cells), -1) for i in f]).T
+            rows.append(idx)
+            cells_c.append(centre)
+            k = np.full(len(cells), "side", dtype=object)
+            if j == 0:
+                k[lay == 0] = "surface"
+            elif j == 1:
+                k[lay == layers - 1] = "outer"
+            kind.append(k)
+    if not rows:
+        return np.zeros((0, 4), np.int64), np.zeros((0, 3))
+    F = np.vstack(rows)
+    C = np.vstack(cells_c)
+    K = np.concatenate(kind)
+    key = np.sort(F, axis=1)
+    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    keep = (counts[inv.ravel()] == 1) & np.isin(K, kinds)
+    F, C = F[keep], C[keep]
+    a, b, c = points[F[:, 0]], points[F[:, 1]], points[F[:, 2]]
+    d = np.where((F[:, 3] >= 0)[:, None], points[np.maximum(F[:, 3], 0)], c)
+    n = np.cross(c - a, d - b)  # the diagonals' cross product: a quad's mean normal
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    centroid = np.where((F[:, 3] >= 0)[:, None], (a + b + c + d) / 4, (a + b + c) / 3)
+    n *= np.sign(np.einsum("ij,ij->i", C - centroid, n))[:, None]
+    return F, n
+
+
+def _closest_on_faces(points: np.ndarray, corners: np.ndarray, q: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest point (k, 3) and distance (k,) from each q[i] to the face faces[i] (a quad as two triangles)."""
+    best_d = np.full(len(q), np.inf)
+    best_p = np.zeros((len(q), 3))
+    F = corners[faces]
+    tri_sets = [(0, 1, 2), (0, 2, 3)]
+    for t in tri_sets:
+        valid = F[:, t[2]] >= 0
+        if not valid.any():
+            continue
+        A, B, C = (points[np.maximum(F[:, i], 0)] for i in t)
+        p = _closest_on_triangles(q, A, B, C)
+        d = np.linalg.norm(p - q, axis=1)
+        better = valid & (d < best_d)
+        best_d[better], best_p[better] = d[better], p[better]
+    return best_p, best_d
+
+
+def _closest_on_triangles(p, a, b, c):
+    """Closest points on triangles (a, b, c) to p, all (k, 3) (Ericson's region tests, vectorised)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    out = np.empty_like(p)
+    denom = va + vb + vc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(denom != 0, vb / denom, 0)
+        w = np.where(denom != 0, vc / denom, 0)
+    out[:] = a + v[:, None] * ab + w[:, None] * ac
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Edge and vertex regions, later ones overriding where they apply.
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        t = np.where(m, d1 / (d1 - d3), 0)
+        out[m] = (a + t[:, None] * ab)[m]
+        m2 = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        t = np.where(m2, d2 / (d2 - d6), 0)
+        out[m2] = (a + t[:, None] * ac)[m2]
+        m3 = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+        t = np.where(m3, (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0)
+        out[m3] = (b + t[:, None] * (c - b))[m3]
+    for mask, pt in (((d1 <= 0) & (d2 <= 0), a), ((d3 >= 0) & (d4 <= d3), b), ((d6 >= 0) & (d5 <= d6), c)):
+        out[mask] = pt[mask]
+    return out
+
+
+def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, centroids: np.ndarray) -> list[np.ndarray]:
+    """The cuts of one node from the envelope faces it reaches: merged planes, reflex pairs joined into one cut."""
+    groups: list[list[int]] = []
+    for i in np.argsort(np.linalg.norm(feet - v, axis=1)):
+        for g in groups:
+            if normals[g[0]] @ normals[i] > _MERGE_COS:
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    planes = []
+    for g in groups:
+        n = normals[g].mean(axis=0)
+        n /= np.linalg.norm(n)
+        planes.append((n, float(np.mean(feet[g] @ n)), centroids[g[0]]))
+    # Reflex creases: a face of one plane lies outside the other plane's kept side.
+    parent = list(range(len(planes)))
+
+    def find(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(len(planes)):
+        for j in range(i + 1, len(planes)):
+            ni, ci, gi = planes[i]
+            nj, cj, gj = planes[j]
+            if nj @ gi < cj - 1e-9 or ni @ gj < ci - 1e-9:
+                parent[find(j)] = find(i)
+    cuts: dict[int, list] = {}
+    for i, (n, c, _) in enumerate(planes):
+        cuts.setdefault(find(i), []).append(np.r_[n, c])
+    return [np.array(c) for c in cuts.values()]
+
+
+def _snap(node_cuts: list, strut_cuts: list, length: float) -> None:
+    """Make nearly equal planes equal, in place: a sliver between two planes 1e-4 apart defeats OCCT's booleans.
+
+    Planes within 1e-3 of each other in normal (radians) and in offset (in
+    strut lengths), as on one flat face of a part where one plane comes from
+    a node and one from a strut's axis, become the first of them.
+    """
+    rows = [(lst, i, j) for cuts in (node_cuts, strut_cuts) for lst in cuts for i, c in enumerate(lst) for j in range(len(c))]
+    if not rows:
+        return
+    P = np.array([lst[i][j] for lst, i, j in rows])
+    key = np.c_[P[:, :3], P[:, 3] / length]
+    tree = cKDTree(key)
+    parent = np.arange(len(P))
+    for a, b in tree.query_pairs(1e-3, output_type="ndarray"):
+        ra, rb = a, b
+        while parent[ra] != ra:
+            ra = parent[ra]
+        while parent[rb] != rb:
+            rb = parent[rb]
+        parent[max(ra, rb)] = min(ra, rb)
+    for k in range(len(P)):
+        r = k
+        while parent[r] != r:
+            r = parent[r]
+        if r != k:
+            lst, i, j = rows[k]
+            lst[i] = lst[i].copy()
+            lst[i][j] = P[r]
+
+
+def crosses(cut: np.ndarray, p0: np.ndarray, p1: np.ndarray, r0: float, r1: float, tol: float) -> bool:
+    """Whether a cone or cylinder from ``p0`` (radius r0) to ``p1`` (r1) reaches into the region ``cut`` removes."""
+    u = p1 - p0
+    u = u / max(np.linalg.norm(u), 1e-300)
+    s = np.sqrt(np.maximum(1 - (cut[:, :3] @ u) ** 2, 0))
+    low = np.minimum(cut[:, :3] @ p0 - cut[:, 3] - r0 * s, cut[:, :3] @ p1 - cut[:, 3] - r1 * s)
+    return bool(np.all(low < -tol))  # the removed region is where every plane of the cut is crossed
+
+
+def sphere_crosses(cut: np.ndarray, c: np.ndarray, R: float, tol: float) -> bool:
+    return bool(np.all(cut[:, :3] @ c - cut[:, 3] - R < -tol))
+
+
+def trim_plan(
+    cells,
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    R: np.ndarray,
+    layers: int,
+    kinds: tuple[str, ...] = ("surface", "outer", "side"),
+) -> TrimPlan:
+    """The cuts that keep the lattice inside its cells' envelope.
+
+    Parameters
+    ----------
+    cells : cqcell.cells.Cells
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    radii_ends : (m, 2) float
+    R : (n,) float
+        Sphere radius per node (zeros without spheres).
+    layers : int
+    kinds : tuple of str
+        Envelope faces to trim at (a skin's side is left out: there the nodes overlap the skin).
+    """
+    corners, inward = envelope_faces(cells.points, cells.hexes, cells.wedges, kinds, cells.hex_layer, cells.wedge_layer, layers)
+    n, m = len(nodes), len(struts)
+    node_cuts: list = [[] for _ in range(n)]
+    strut_cuts: list = [[] for _ in range(m)]
+    in_env = np.zeros(m, np.int64)
+    forced = np.zeros(n, bool)
+    if not len(corners):
+        return TrimPlan(node_cuts, strut_cuts, in_env, forced, {"envelope_faces": 0})
+    pts = cells.points
+    valid = corners >= 0
+    centroid = np.einsum("fk,fkj->fj", valid, pts[np.maximum(corners, 0)]) / valid.sum(axis=1, keepdims=True)
+    reach = np.max(np.where(valid, np.linalg.norm(pts[np.maximum(corners, 0)] - centroid[:, None], axis=2), 0), axis=1)
+    length = np.linalg.norm(nodes[struts[:, 1]] - nodes[struts[:, 0]], axis=1)
+    tol = 1e-6 * float(np.median(length))
+    rnode = np.zeros(n)
+    np.maximum.at(rnode, struts[:, 0], radii_ends[:, 0])
+    np.maximum.at(rnode, struts[:, 1], radii_ends[:, 1])
+    extent = np.maximum(R, rnode)  # what of a node can stand out: its sphere, or its struts' ends
+    tree = cKDTree(centroid)
+    cand = tree.query_ball_point(nodes, extent + reach.max() + tol)
+    qi = np.repeat(np.arange(n), [len(c) for c in cand])
+    fi = np.fromiter((f for c in cand for f in c), np.int64, count=len(qi))
+    if len(qi):
+        feet, dist = _closest_on_faces(pts, corners, nodes[qi], fi)
+        hit = dist < extent[qi] - tol
+        qi, fi, feet = qi[hit], fi[hit], feet[hit]
+    order = np.argsort(qi, kind="stable")
+    qi, fi, feet = qi[order], fi[order], feet[order]
+    bounds = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1], True]) if len(qi) else np.zeros(1, np.int64)
+    for b0, b1 in zip(bounds[:-1], bounds[1:]):
+        v = int(qi[b0])
+        node_cuts[v] = _node_planes(nodes[v], inward[fi[b0:b1]], feet[b0:b1], centroid[fi[b0:b1]])
+    # Struts: one axis plane for those in the envelope, then the ends' other planes where they cross.
+    u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / length[:, None]
+    for k in np.flatnonzero([bool(node_cuts[a] or node_cuts[b]) for a, b in struts]).tolist():
+        a, b = struts[k]
+        p0, p1 = nodes[a], nodes[b]
+        singles_a = [c[0] for c in node_cuts[a] if len(c) == 1]
+        singles_b = [c[0] for c in node_cuts[b] if len(c) == 1]
+        used_a, used_b = set(), set()
+        cuts = []
+        for i, pa in enumerate(singles_a):
+            for j, pb in enumerate(singles_b):
+                if j in used_b or pa[:3] @ pb[:3] < _MERGE_COS:
+                    continue
+                # Both ends on one envelope plane and the axis along it: the strut lies in the envelope.
+                if (
+                    abs(pa[:3] @ u[k]) < 0.2
+                    and abs(pb[:3] @ u[k]) < 0.2
+                    and abs(pa[:3] @ p0 - pa[3]) < 0.2 * length[k]
+                    and abs(pb[:3] @ p1 - pb[3]) < 0.2 * length[k]
+                ):
+                    w = pa[:3] + pb[:3]
+                    w -= (w @ u[k]) * u[k]
+                    w /= np.linalg.norm(w)
+                    cuts.append(np.r_[w, w @ p0][None])
+                    in_env[k] += 1
+                    used_a.add(i)
+                    used_b.add(j)
+                    break
+        others = [c for c in node_cuts[a] if not (len(c) == 1 and any(np.array_equal(c[0], singles_a[i]) for i in used_a))]
+        others += [c for c in node_cuts[b] if not (len(c) == 1 and any(np.array_equal(c[0], singles_b[j]) for j in used_b))]
+        cuts += [c for c in others if crosses(c, p0, p1, radii_ends[k, 0], radii_ends[k, 1], tol)]
+        strut_cuts[k] = cuts
+    _snap(node_cuts, strut_cuts, float(np.median(length)))
+    forced[[v for v in range(n) if node_cuts[v]]] = True
+    # A cut through a strut's middle disc needs both halves in hubs, cut alike.
+    mid = 0.5 * (nodes[struts[:, 0]] + nodes[struts[:, 1]])
+    for k in range(m):
+        if not strut_cuts[k]:
+            continue
+        r_mid = 0.5 * (radii_ends[k, 0] + radii_ends[k, 1])
+        if in_env[k] > 0 or any(crosses(c, mid[k] - 1e-9 * u[k], mid[k] + 1e-9 * u[k], r_mid, r_mid, tol) for c in strut_cuts[k]):
+            forced[struts[k]] = True
+    stats = {
+        "envelope_faces": int(len(corners)),
+        "trimmed_nodes": int(sum(bool(c) for c in node_cuts)),
+        "struts_in_envelope": int(np.count_nonzero(in_env)),
+        "struts_cut": int(sum(bool(c) for c in strut_cuts)),
+        "nodes_built_as_hubs": int(forced.sum()),
+    }
+    return TrimPlan(node_cuts, strut_cuts, in_env, forced, stats)

@@ -1,0 +1,89 @@
+"""``--trim``: node spheres and strut ends cut back to the cells' envelope, piece by piece."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cqcell
+from cqcell.truss.trim import _node_planes, envelope_faces
+
+
+def _plate_face():
+    import cadquery as cq
+
+    return cq.Workplane().box(24, 24, 4).faces(">Z").val()  # the top face: z = 2, 24 x 24
+
+
+LO, HI = np.array([-12.0, -12.0, 2.0]), np.array([12.0, 12.0, 6.0])  # the face and a 4 mm layer on it
+
+
+def _tessellated(shape, tol=1e-3):
+    vs, _ = shape.tessellate(tol, 0.1)
+    return np.array([v.toTuple() for v in vs])
+
+
+@pytest.fixture(scope="module")
+def plate_thesis():
+    return cqcell.lattice(_plate_face(), cell_size=6, offset=4, cell="thesis", strut_diameter=0.76, trim=True)
+
+
+def test_trimmed_plate_stays_inside_its_layer(plate_thesis):
+    lat = plate_thesis
+    m = lat.stl_mesh
+    eps = 1e-5
+    # Nothing beyond the surface, its edges or the outer offset, in the STL and in the STEP solid.
+    assert np.all(m.vertices.min(0) >= LO - eps) and np.all(m.vertices.max(0) <= HI + eps)
+    p = _tessellated(lat.val())
+    assert np.all(p.min(0) >= LO - 2e-3) and np.all(p.max(0) <= HI + 2e-3)
+    # ... and it reaches them: the spheres and struts on the face are cut flat there, not shrunk away.
+    np.testing.assert_allclose(m.bounds, [LO, HI], atol=eps)
+    rep = lat.report
+    assert rep["stl"]["ok"] and rep["stl"]["method"] == "stitched"
+    assert lat.val().isValid() and len(lat.val().Solids()) == 1
+    assert abs(rep["brep"]["stl_volume_over_step"] - 1) < 0.01
+    # The struts in the face are half cylinders, those along its edges quarter cylinders: both engines agree.
+    assert rep["trim"]["struts_in_envelope"] > 0 and rep["trim"]["on"] and not rep["trim"]["default"]
+
+
+def test_trim_cuts_only_what_stands_out(plate_thesis):
+    untrimmed = cqcell.lattice(_plate_face(), cell_size=6, offset=4, cell="thesis", strut_diameter=0.76, stl_only=True)
+    m0, m1 = untrimmed.stl_mesh, plate_thesis.stl_mesh
+    # Without --trim the node spheres stand out below the face and past its edges (the test can fail).
+    assert m0.vertices[:, 2].min() < LO[2] - 0.3 and m0.vertices[:, 0].max() > HI[0] + 0.3
+    assert untrimmed.report["trim"] == {"on": False, "default": True}
+    # What the cut removes lies outside the layer: the part of the untrimmed lattice inside it is the trimmed one.
+    import manifold3d as m3
+
+    box = m3.Manifold.cube((HI - LO).tolist()).translate(LO.tolist())
+    inside = m3.Manifold(m3.Mesh(vert_properties=np.asarray(m0.vertices, np.float32), tri_verts=np.asarray(m0.faces, np.uint32))) ^ box
+    assert abs(inside.volume() - m1.volume) < 0.01 * m1.volume
+
+
+def test_closed_part_is_trimmed_by_default_and_keeps_inside():
+    import cadquery as cq
+
+    box = cq.Workplane().box(20, 16, 12).val()
+    lat = cqcell.lattice(box, cell_size=4, offset=2.5, cell="bcc", strut_diameter=0.5, stl_only=True)
+    rep = lat.report
+    assert rep["trim"]["on"] and rep["trim"]["default"] and rep["trim"]["at"] == ["side", "surface", "outer"]
+    half = np.array([10.0, 8.0, 6.0])
+    v = lat.stl_mesh.vertices
+    assert np.all(np.abs(v) <= half + 1e-5)  # no bump on the part's outer faces
+    assert np.isclose(np.abs(v).max(axis=0), half, atol=1e-5).all()  # the lattice still meets them
+    assert rep["stl"]["ok"]
+
+
+def test_envelope_of_one_hex_and_reflex_creases():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+    corners, inward = envelope_faces(pts, np.arange(8)[None], np.zeros((0, 6), np.int64), hex_layer=np.zeros(1, int))
+    assert len(corners) == 6
+    centroid = pts[corners].mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", inward, 0.5 - centroid) > 0)  # every normal points into the cell
+    v = np.zeros(3)
+    # A convex corner (the inside of a box): two separate cuts, each keeping its half-space.
+    convex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros((2, 3)), np.array([[0, 0.5, 0.5], [0.5, 0.5, 0]]))
+    assert sorted(len(c) for c in convex) == [1, 1]
+    # A reflex crease (a bracket's inner corner seen from the layer): one cut keeping the union of both.
+    reflex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros((2, 3)), np.array([[0, 0.5, -0.5], [-0.5, 0.5, 0]]))
+    assert [len(c) for c in reflex] == [2]
