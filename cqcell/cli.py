@@ -142,8 +142,8 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         "--trim",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="cut node spheres and strut ends back to the layer (surface, outer offset, open edges); "
-        "default on for closed parts and with skins, off for open surfaces",
+        help="cut node spheres and strut ends back to the layer (surface, outer offset, open edges) so that nothing "
+        "stands out of it (default off)",
     )
     out.add_argument(
         "--3mf-beams",

@@ -144,9 +144,10 @@ class Config:
         Cut node spheres and strut ends back to the cells' envelope (the
         surface side, the outer offset and the open edges), so that the
         lattice stays inside its layer; each cut is a half-space on one
-        sphere or strut piece. None (default): on for closed parts and with
-        skins (there only at the open edges: on a skin's side the nodes sit
-        inside the skin), off for open surfaces.
+        sphere or strut piece. With skins, only the sides they leave open
+        are cut (there the nodes sit inside a skin). None (default): off.
+        Where the cut lattice fails its checks, the run warns and builds it
+        untrimmed.
     beams_3mf : bool
         Also write ``lattice_beams.3mf``: nodes, beams and radii in the 3MF
         Beam Lattice extension, for lattice-native tools (nTop, Netfabb).

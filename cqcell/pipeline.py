@@ -23,7 +23,7 @@ import numpy as np
 from .cells import Cells, build_cells
 from .config import Config, NodeMode
 from .engine import Engine
-from .errors import InputError, ResourceError
+from .errors import CadError, InputError, ResourceError
 from .inputs import Prepared, prepare
 from .mesh.build import SurfaceMesh, build_surface_mesh, without_elements
 from .mesh_out import files
@@ -395,6 +395,15 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     report["lattice"]["pieces"] = pieces
     with_nodes = cfg.nodes is NodeMode.SPHERE
     trim = _trim_plan(res, layout)
+    trial = None
+    if trim is not None:
+        # The trimmed mesh first: it takes seconds, and where the cuts do not give a sound lattice the run goes on untrimmed.
+        from .mesh_out.stl import lattice_mesh
+
+        with _timed(report, "stl"):
+            trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
+        if not trial[1]["check"].ok:
+            trim, trial = _trim_failed(res, f"the trimmed mesh failed its checks ({trial[1]['check'].as_dict()})"), None
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
 
@@ -403,19 +412,14 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
 
             seams = seam_directions(res.surface, g, res.skins)
         with _timed(report, "brep"):
-            fused = fuse_lattice(
-                g.nodes,
-                g.struts,
-                g.radii_ends,
-                with_nodes,
-                cfg.node_scale,
-                engine,
-                progress,
-                layout,
-                bodies=lattice_n,
-                seams=seams,
-                trim=trim,
-            )
+            args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout)
+            try:
+                fused = fuse_lattice(*args, bodies=lattice_n, seams=seams, trim=trim)
+            except CadError as exc:
+                if trim is None:
+                    raise
+                trim, trial = _trim_failed(res, f"the trimmed B-rep did not fuse ({exc})"), None
+                fused = fuse_lattice(*args, bodies=lattice_n, seams=seams)
         lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
         if skinned is not None:
             with _timed(report, "brep_skins"):
@@ -441,8 +445,11 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             res.pending_step_check = _start_step_check(engine, stage.path("lattice.step"), fused.volume, pieces, len(g.struts))
     from .mesh_out.stl import lattice_mesh
 
-    with _timed(report, "stl"):
-        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
+    if trial is not None:
+        mesh, how = trial
+    else:
+        with _timed(report, "stl"):
+            mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
     check = how.pop("check")
     if how.get("cavities_filled"):
         log.warning(
@@ -475,12 +482,20 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
 
 
+def _trim_failed(res: Result, reason: str) -> None:
+    """Warn that ``--trim`` was given up on this lattice, and record why; returns the plan that applies now (none)."""
+    log.warning("%s; the lattice is built untrimmed, with node spheres standing out of the layer by up to their radius", reason)
+    res.report["trim"] |= {"on": False, "failed": reason}
+    return None
+
+
 def _trim_plan(res: Result, layout):
     """The cuts of ``--trim`` (None when it is off), and their counts in the report."""
     cfg, g = res.config, res.graph
     skins = res.skins if res.skins is not None and res.skins.any else None
-    on = cfg.trim if cfg.trim is not None else (skins is not None or all(b.closed for b in res.prepared.bodies) if res.prepared else False)
-    res.report["trim"] = {"on": bool(on), "default": cfg.trim is None}
+    # Off unless asked for: on the corpus's plate with bolt holes the cut lattice still splits in two (see the README).
+    on = bool(cfg.trim)
+    res.report["trim"] = {"on": on, "default": cfg.trim is None}
     if not on:
         return None
     from .truss.trim import trim_plan

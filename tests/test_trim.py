@@ -60,13 +60,13 @@ def test_trim_cuts_only_what_stands_out(plate_thesis):
     assert abs(inside.volume() - m1.volume) < 0.01 * m1.volume
 
 
-def test_closed_part_is_trimmed_by_default_and_keeps_inside():
+def test_closed_part_trimmed_keeps_inside():
     import cadquery as cq
 
     box = cq.Workplane().box(20, 16, 12).val()
-    lat = cqcell.lattice(box, cell_size=4, offset=2.5, cell="bcc", strut_diameter=0.5, stl_only=True)
+    lat = cqcell.lattice(box, cell_size=4, offset=2.5, cell="bcc", strut_diameter=0.5, stl_only=True, trim=True)
     rep = lat.report
-    assert rep["trim"]["on"] and rep["trim"]["default"] and rep["trim"]["at"] == ["side", "surface", "outer"]
+    assert rep["trim"]["on"] and not rep["trim"]["default"] and rep["trim"]["at"] == ["side", "surface", "outer"]
     half = np.array([10.0, 8.0, 6.0])
     v = lat.stl_mesh.vertices
     assert np.all(np.abs(v) <= half + 1e-5)  # no bump on the part's outer faces
@@ -87,3 +87,25 @@ def test_envelope_of_one_hex_and_reflex_creases():
     # A reflex crease (a bracket's inner corner seen from the layer): one cut keeping the union of both.
     reflex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros((2, 3)), np.array([[0, 0.5, -0.5], [-0.5, 0.5, 0]]))
     assert [len(c) for c in reflex] == [2]
+
+
+@pytest.mark.slow
+def test_a_trim_that_fails_its_checks_falls_back_with_a_warning(tmp_path, capsys):
+    """The bolt-hole plate of the real-parts corpus: the trimmed mesh splits; the run warns and goes on untrimmed."""
+    import json
+
+    import cadquery as cq
+
+    from cqcell.cli import main
+
+    p = cq.Workplane().box(80, 60, 6)
+    p = p.faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
+    p = p.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    stl = tmp_path / "plate.stl"
+    cq.exporters.export(p, str(stl), tolerance=0.05, angularTolerance=0.2)
+    out = tmp_path / "o"
+    assert main(["run", str(stl), "--cell-size", "5", "--offset", "2.5", "--stl-only", "--trim", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "the lattice is built untrimmed" in err
+    rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert rep["trim"]["on"] is False and "failed" in rep["trim"] and rep["stl"]["ok"]
