@@ -410,7 +410,8 @@ def _cmd_demo(args) -> int:
         stl_only=args.stl_only,
     )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    res = run(surface, cfg, args.out, progress=_progress(), figures=args.figures == "png")
+    name = f"the thesis {args.shape.replace('_', ' ')} (cqcell demo{' --full' if args.full else ''})"
+    res = run(surface, cfg, args.out, progress=_progress(), figures=args.figures == "png", name=name)
     _print_summary(res, False)
     return 0
 

@@ -733,15 +733,15 @@ def _write_beams(res: Result, path: Path) -> None:
         raise ExportError(f"{path.name} did not read back with its {len(g.struts)} beams and their radii")
 
 
-def _run_info(surface_input) -> dict:
-    """What was run, by which cqcell, when: the report's header."""
+def _run_info(surface_input, name: str | None = None) -> dict:
+    """What was run, by which cqcell, when: the report's header (``name`` overrides what the input is called)."""
     from datetime import datetime
 
     from . import __version__
 
-    if isinstance(surface_input, (str, os.PathLike)):
+    if name is None and isinstance(surface_input, (str, os.PathLike)):
         name = Path(surface_input).name
-    else:
+    elif name is None:
         name = f"a {type(surface_input).__module__.split('.')[0]} {type(surface_input).__name__}"
     return {"input": name, "cqcell": __version__, "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
 
@@ -757,9 +757,18 @@ def _mass(res: Result) -> None:
 
 
 def run(
-    surface_input, cfg: Config, out_dir: str | os.PathLike | None, until: Stage = Stage.LATTICE, progress=None, figures: bool = True
+    surface_input,
+    cfg: Config,
+    out_dir: str | os.PathLike | None,
+    until: Stage = Stage.LATTICE,
+    progress=None,
+    figures: bool = True,
+    name: str | None = None,
 ) -> Result:
-    """Run the pipeline up to ``until`` and write its files (and PNG figures) into ``out_dir`` (None: nothing written)."""
+    """Run the pipeline up to ``until`` and write its files (and PNG figures) into ``out_dir`` (None: nothing written).
+
+    ``name`` is what the report calls the input (default: its file name, or its type).
+    """
     until = Stage(until)
     cfg.validate()
     if until is not Stage.MESH:
@@ -772,7 +781,7 @@ def run(
         if engine.remote:
             engine.client()  # an unreachable scheduler stops the run before any work
         report: dict = {
-            "run": _run_info(surface_input),
+            "run": _run_info(surface_input, name),
             "config": {k: (v.value if isinstance(v, Enum) else v) for k, v in cfg.__dict__.items()},
         }
         with _timed(report, "read"):
