@@ -109,3 +109,17 @@ def test_a_trim_that_fails_its_checks_falls_back_with_a_warning(tmp_path, capsys
     assert "the lattice is built untrimmed" in err
     rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert rep["trim"]["on"] is False and "failed" in rep["trim"] and rep["stl"]["ok"]
+
+
+def test_panel_with_a_skin_is_trimmed_at_its_edges_and_outer_side_only():
+    from cqcell.shapes import half_cylinder
+
+    kw = dict(cell_size=0.4, offset=0.3, cell="bcc", strut_diameter=0.05, skin=0.05, stl_only=True)
+    loose = cqcell.lattice(half_cylinder(radius=1, height=0.8), **kw).stl_mesh.bounds
+    lat = cqcell.lattice(half_cylinder(radius=1, height=0.8), trim=True, **kw)
+    assert lat.report["trim"]["at"] == ["side", "outer"] and lat.report["stl"]["ok"]
+    b = lat.stl_mesh.bounds
+    # The half cylinder runs 0 <= y <= 0.8 with its edges on z = 0; the layer reaches radius 1.3.
+    assert loose[0, 1] < -0.03 and loose[1, 1] > 0.83  # untrimmed, edge spheres stand out past the ends
+    np.testing.assert_allclose([b[0, 1], b[1, 1], b[0, 2]], [0.0, 0.8, 0.0], atol=1e-5)
+    assert np.all(np.abs(b[:, 0]) <= 1.3 + 1e-5) and b[1, 2] <= 1.3 + 1e-5
