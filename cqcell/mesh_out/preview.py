@@ -11,33 +11,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
 
-#: Unit icosahedron: (12, 3) vertices and (20, 3) faces, the node sphere of a preview.
-_T = (1 + 5**0.5) / 2
-_ICO_V = np.array(
-    [
-        [-1, _T, 0],
-        [1, _T, 0],
-        [-1, -_T, 0],
-        [1, -_T, 0],
-        [0, -1, _T],
-        [0, 1, _T],
-        [0, -1, -_T],
-        [0, 1, -_T],
-        [_T, 0, -1],
-        [_T, 0, 1],
-        [-_T, 0, -1],
-        [-_T, 0, 1],
-    ],
-    float,
-)
-_ICO_V /= np.linalg.norm(_ICO_V, axis=1, keepdims=True)
-_ICO_F = np.array(
-    [
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-    ]
-)  # fmt: skip
+from .stitch import strut_frames
+
+#: Unit icosahedron, the node sphere of a preview, and the radius of its inscribed sphere.
+_ICO = trimesh.creation.icosahedron()
+_ICO_V, _ICO_F = np.asarray(_ICO.vertices), np.asarray(_ICO.faces)
+_ICO_IN = float(np.abs(np.einsum("ij,ij->i", _ICO.triangles_center, _ICO.face_normals)).min())
 
 
 @dataclass
@@ -103,14 +84,9 @@ def strut_mesh(a: np.ndarray, b: np.ndarray, ra: np.ndarray, rb: np.ndarray, sid
     """
     m = len(a)
     d = b - a
-    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-    # Any vector not parallel to d gives the ring's frame.
-    helper = np.where(np.abs(d[:, [0]]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-    u = np.cross(d, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(d, u)
+    F = strut_frames(d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300))
     t = 2 * np.pi * np.arange(sides) / sides
-    ring = np.cos(t)[None, :, None] * u[:, None, :] + np.sin(t)[None, :, None] * v[:, None, :]  # (m, sides, 3)
+    ring = np.cos(t)[None, :, None] * F[:, None, :, 0] + np.sin(t)[None, :, None] * F[:, None, :, 1]  # (m, sides, 3)
     verts = np.concatenate([a[:, None, :] + ra[:, None, None] * ring, b[:, None, :] + rb[:, None, None] * ring], axis=1)
     k = np.arange(sides)
     k1 = (k + 1) % sides
@@ -121,8 +97,7 @@ def strut_mesh(a: np.ndarray, b: np.ndarray, ra: np.ndarray, rb: np.ndarray, sid
 
 def sphere_mesh(centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Icosahedra around ``centres`` (k, 3), scaled so that their faces' centres lie at ``radii`` (k,): no strut pokes through."""
-    # An icosahedron's inscribed sphere has radius 0.7947 of its circumscribed one.
-    scale = radii / 0.7946544722917661
+    scale = radii / _ICO_IN
     verts = centres[:, None, :] + scale[:, None, None] * _ICO_V[None]
     faces = _ICO_F[None] + (12 * np.arange(len(centres)))[:, None, None]
     return verts.reshape(-1, 3).astype(np.float32), faces.reshape(-1, 3).astype(np.uint32)
