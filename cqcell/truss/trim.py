@@ -25,6 +25,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 #: Faces of a hex (VTK order) and of a wedge: bottom, top, sides.
@@ -132,43 +135,12 @@ def _closest_on_faces(points: np.ndarray, corners: np.ndarray, q: np.ndarray, fa
         valid = F[:, t[2]] >= 0
         if not valid.any():
             continue
-        A, B, C = (points[np.maximum(F[:, i], 0)] for i in t)
-        p = _closest_on_triangles(q, A, B, C)
+        tri = np.stack([points[np.maximum(F[:, i], 0)] for i in t], axis=1)
+        p = trimesh.triangles.closest_point(tri, q)
         d = np.linalg.norm(p - q, axis=1)
         better = valid & (d < best_d)
         best_d[better], best_p[better] = d[better], p[better]
     return best_p, best_d
-
-
-def _closest_on_triangles(p, a, b, c):
-    """Closest points on triangles (a, b, c) to p, all (k, 3) (Ericson's region tests, vectorised)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    out = np.empty_like(p)
-    denom = va + vb + vc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(denom != 0, vb / denom, 0)
-        w = np.where(denom != 0, vc / denom, 0)
-    out[:] = a + v[:, None] * ab + w[:, None] * ac
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # Edge and vertex regions, later ones overriding where they apply.
-        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        t = np.where(m, d1 / (d1 - d3), 0)
-        out[m] = (a + t[:, None] * ab)[m]
-        m2 = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        t = np.where(m2, d2 / (d2 - d6), 0)
-        out[m2] = (a + t[:, None] * ac)[m2]
-        m3 = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-        t = np.where(m3, (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0)
-        out[m3] = (b + t[:, None] * (c - b))[m3]
-    for mask, pt in (((d1 <= 0) & (d2 <= 0), a), ((d3 >= 0) & (d4 <= d3), b), ((d6 >= 0) & (d5 <= d6), c)):
-        out[mask] = pt[mask]
-    return out
 
 
 def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, centroids: np.ndarray) -> list[np.ndarray]:
@@ -187,23 +159,20 @@ def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, centroids
         n /= np.linalg.norm(n)
         planes.append((n, float(np.mean(feet[g] @ n)), centroids[g[0]]))
     # Reflex creases: a face of one plane lies outside the other plane's kept side.
-    parent = list(range(len(planes)))
+    pairs = [
+        (i, j)
+        for i, (ni, ci, gi) in enumerate(planes)
+        for j, (nj, cj, gj) in enumerate(planes)
+        if i < j and (nj @ gi < cj - 1e-9 or ni @ gj < ci - 1e-9)
+    ]
+    label = _components(len(planes), pairs)
+    return [np.array([np.r_[n, c] for (n, c, _), k in zip(planes, label) if k == g]) for g in np.unique(label)]
 
-    def find(i):
-        while parent[i] != i:
-            i = parent[i]
-        return i
 
-    for i in range(len(planes)):
-        for j in range(i + 1, len(planes)):
-            ni, ci, gi = planes[i]
-            nj, cj, gj = planes[j]
-            if nj @ gi < cj - 1e-9 or ni @ gj < ci - 1e-9:
-                parent[find(j)] = find(i)
-    cuts: dict[int, list] = {}
-    for i, (n, c, _) in enumerate(planes):
-        cuts.setdefault(find(i), []).append(np.r_[n, c])
-    return [np.array(c) for c in cuts.values()]
+def _components(n: int, pairs) -> np.ndarray:
+    """(n,) int: the connected component of each of n items joined by ``pairs``."""
+    e = np.asarray(pairs, np.int64).reshape(-1, 2)
+    return connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)[1]
 
 
 def _snap(node_cuts: list, strut_cuts: list, length: float) -> None:
@@ -218,23 +187,13 @@ def _snap(node_cuts: list, strut_cuts: list, length: float) -> None:
         return
     P = np.array([lst[i][j] for lst, i, j in rows])
     key = np.c_[P[:, :3], P[:, 3] / length]
-    tree = cKDTree(key)
-    parent = np.arange(len(P))
-    for a, b in tree.query_pairs(1e-3, output_type="ndarray"):
-        ra, rb = a, b
-        while parent[ra] != ra:
-            ra = parent[ra]
-        while parent[rb] != rb:
-            rb = parent[rb]
-        parent[max(ra, rb)] = min(ra, rb)
-    for k in range(len(P)):
-        r = k
-        while parent[r] != r:
-            r = parent[r]
-        if r != k:
-            lst, i, j = rows[k]
-            lst[i] = lst[i].copy()
-            lst[i][j] = P[r]
+    label = _components(len(P), cKDTree(key).query_pairs(1e-3, output_type="ndarray"))
+    first = np.full(label.max() + 1, len(P))
+    np.minimum.at(first, label, np.arange(len(P)))
+    for k in np.flatnonzero(first[label] != np.arange(len(P))).tolist():
+        lst, i, j = rows[k]
+        lst[i] = lst[i].copy()
+        lst[i][j] = P[first[label[k]]]
 
 
 def crosses(cut: np.ndarray, p0: np.ndarray, p1: np.ndarray, r0: float, r1: float, tol: float) -> bool:
@@ -310,14 +269,13 @@ def trim_plan(
     for k in np.flatnonzero([bool(node_cuts[a] or node_cuts[b]) for a, b in struts]).tolist():
         a, b = struts[k]
         p0, p1 = nodes[a], nodes[b]
-        singles_a = [c[0] for c in node_cuts[a] if len(c) == 1]
-        singles_b = [c[0] for c in node_cuts[b] if len(c) == 1]
-        used_a, used_b = set(), set()
+        used_a, used_b = set(), set()  # positions in node_cuts[a], node_cuts[b] that became axis planes
         cuts = []
-        for i, pa in enumerate(singles_a):
-            for j, pb in enumerate(singles_b):
-                if j in used_b or pa[:3] @ pb[:3] < _MERGE_COS:
+        for i, ca in enumerate(node_cuts[a]):
+            for j, cb in enumerate(node_cuts[b]):
+                if len(ca) > 1 or len(cb) > 1 or j in used_b or ca[0, :3] @ cb[0, :3] < _MERGE_COS:
                     continue
+                pa, pb = ca[0], cb[0]
                 # Both ends on one envelope plane and the axis along it: the strut lies in the envelope.
                 if (
                     abs(pa[:3] @ u[k]) < 0.2
@@ -333,8 +291,7 @@ def trim_plan(
                     used_a.add(i)
                     used_b.add(j)
                     break
-        others = [c for c in node_cuts[a] if not (len(c) == 1 and any(np.array_equal(c[0], singles_a[i]) for i in used_a))]
-        others += [c for c in node_cuts[b] if not (len(c) == 1 and any(np.array_equal(c[0], singles_b[j]) for j in used_b))]
+        others = [c for i, c in enumerate(node_cuts[a]) if i not in used_a] + [c for j, c in enumerate(node_cuts[b]) if j not in used_b]
         cuts += [c for c in others if crosses(c, p0, p1, radii_ends[k, 0], radii_ends[k, 1], tol)]
         strut_cuts[k] = cuts
     _snap(node_cuts, strut_cuts, float(np.median(length)))
