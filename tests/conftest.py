@@ -12,6 +12,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
 TABLES = DATA / "thesis_tables.json"
+#: CLI flags for a quick lattice on the small test shapes of :mod:`cqcell.shapes`.
+SMALL = ["--cell-size", "0.5", "--offset", "0.4", "--angle-criterion", "1.0", "--sample-length", "0.1"]
 
 
 def pytest_addoption(parser):

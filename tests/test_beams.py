@@ -13,9 +13,7 @@ from cqcell.cli import main
 from cqcell.mesh_out.beams_3mf import BEAM_NS, read_beams_3mf
 from cqcell.shapes import two_planes
 
-from .conftest import write_binary_stl
-
-SMALL = ["--cell-size", "0.5", "--offset", "0.4", "--angle-criterion", "1.0", "--sample-length", "0.1"]
+from .conftest import SMALL, write_binary_stl
 
 
 @pytest.fixture(scope="module")

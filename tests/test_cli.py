@@ -16,9 +16,7 @@ import pytest
 from cqcell.cli import main
 from cqcell.shapes import half_cylinder, two_planes
 
-from .conftest import grid_tris, write_ascii_stl, write_binary_stl
-
-SMALL = ["--cell-size", "0.5", "--offset", "0.4", "--angle-criterion", "1.0", "--sample-length", "0.1"]
+from .conftest import SMALL, grid_tris, write_ascii_stl, write_binary_stl
 
 
 @pytest.fixture

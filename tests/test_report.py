@@ -15,9 +15,7 @@ from cqcell.mesh_out.preview import lattice_preview, sphere_mesh, strut_mesh
 from cqcell.report.labels import check_rows
 from cqcell.shapes import two_planes
 
-from .conftest import write_binary_stl
-
-SMALL = ["--cell-size", "0.5", "--offset", "0.4", "--angle-criterion", "1.0", "--sample-length", "0.1"]
+from .conftest import SMALL, write_binary_stl
 
 
 @pytest.fixture(scope="module")
