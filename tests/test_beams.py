@@ -37,6 +37,16 @@ def test_writing_keeps_the_callers_locale(tmp_path):
     assert locale.setlocale(locale.LC_ALL) == before  # lib3mf sets "C", which made Python read files as ASCII
 
 
+def test_thin_struts_keep_their_radii(tmp_path):
+    from cqcell.mesh_out.beams_3mf import write_beams_3mf
+
+    ends = np.array([[0.0026564611, 0.0031], [0.0031, 0.0026564611]])
+    write_beams_3mf(tmp_path / "t.3mf", np.eye(3) * 0.1, np.array([[0, 1], [1, 2]]), ends, np.full(3, 0.004))
+    b = read_beams_3mf(tmp_path / "t.3mf")
+    np.testing.assert_allclose(b.radii, ends, rtol=1e-6)  # 6 decimals, lib3mf's default, gave 1.7e-4
+    np.testing.assert_allclose(b.ball_radii, 0.004, rtol=1e-6)
+
+
 def test_beam_file_holds_the_lattice_graph(beams_run):
     lat = json.loads((beams_run / "lattice.json").read_text(encoding="utf-8"))
     nodes, struts, ends = np.array(lat["nodes"]), np.array(lat["struts"]), np.array(lat["radii_ends"])

@@ -79,8 +79,11 @@ def write_beams_3mf(
     model.AddBuildItem(obj, w.GetIdentityTransform())
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
+    writer = model.QueryWriter("3mf")
+    # lib3mf writes 6 decimals by default, which leaves a 0.0027 radius 2e-4 off; keep 7 significant digits of the thinnest.
+    writer.SetDecimalPrecision(int(np.clip(6 - np.floor(np.log10(float(radii_ends.min()))), 6, 12)))
     with _kept_locale():
-        model.QueryWriter("3mf").WriteToFile(str(tmp))
+        writer.WriteToFile(str(tmp))
     os.replace(tmp, path)
 
 
