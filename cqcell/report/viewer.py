@@ -44,7 +44,7 @@ _SCRIPT = r"""
   const radius = Math.max(bb.getSize(new THREE.Vector3()).length() / 2, 1e-9);
   const camera = new THREE.PerspectiveCamera(35, 1, radius / 100, radius * 100);
   camera.up.set(0, 0, 1);  // CAD parts have Z up
-  camera.position.copy(centre).add(new THREE.Vector3(1.2, -1.8, 1.1).normalize().multiplyScalar(radius * 2.5));
+  camera.position.copy(centre).add(new THREE.Vector3(1.2, -1.8, 1.1).normalize().multiplyScalar(radius / Math.sin(THREE.MathUtils.degToRad(17.5))));
   scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 0.75));
   const sun = new THREE.DirectionalLight(0xffffff, 0.7);
   camera.add(sun);
