@@ -403,6 +403,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         with _timed(report, "stl"):
             trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
         if not trial[1]["check"].ok:
+            report["timings_s"]["stl_trim_attempt"] = report["timings_s"].pop("stl")  # the untrimmed mesh's time comes next
             trim, trial = _trim_failed(res, f"the trimmed mesh failed its checks ({trial[1]['check'].as_dict()})"), None
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice

@@ -109,6 +109,7 @@ def test_a_trim_that_fails_its_checks_falls_back_with_a_warning(tmp_path, capsys
     assert "the lattice is built untrimmed" in err
     rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert rep["trim"]["on"] is False and "failed" in rep["trim"] and rep["stl"]["ok"]
+    assert rep["timings_s"]["stl_trim_attempt"] > 0 and rep["timings_s"]["stl"] > 0  # the attempt is counted apart
 
 
 def test_panel_with_a_skin_is_trimmed_at_its_edges_and_outer_side_only():

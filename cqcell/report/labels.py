@@ -120,6 +120,8 @@ STAGES = {
     "write_step": "write STEP",
     "stl": "STL mesh",
     "stl_skins": "STL skins",
+    "stl_trim_attempt": "trimmed STL, given up",
+    "trim": "plan the trim cuts",
     "write_stl": "write STL",
     "write_3mf": "write 3MF",
     "write_beams": "write beam 3MF",
