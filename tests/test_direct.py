@@ -111,6 +111,92 @@ def test_a_kernel_exception_in_the_face_by_face_build_falls_back_to_boolean_hubs
     assert "building every hub by boolean" in caplog.text and "kernel said no" in caplog.text
 
 
+def _precise_volume(shape) -> float:
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    g = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, g, 1e-10, True, True)
+    return g.Mass()
+
+
+def _ellipse_edges(shape) -> list:
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.GeomAbs import GeomAbs_Ellipse
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    edges = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_EDGE, edges)  # each edge once, not once per face
+    found = (TopoDS.Edge_s(edges.FindKey(i)) for i in range(1, edges.Extent() + 1))
+    return [e for e in found if BRepAdaptor_Curve(e).GetType() == GeomAbs_Ellipse]
+
+
+def _vee(deg: float, r: float = 0.04):
+    """Two struts of length 1 leaving the origin ``deg`` degrees apart: they cross outside a 3 r sphere below 39 degrees."""
+    th = np.radians(deg)
+    nodes = np.array([[0, 0, 0], [1, 0, 0], [np.cos(th), np.sin(th), 0]], float)
+    return nodes, np.array([[0, 1], [0, 2]]), np.full((2, 2), r)
+
+
+@pytest.mark.parametrize("deg", [20, 31, 38])
+def test_struts_crossing_outside_the_sphere_are_built_face_by_face_as_the_boolean_builds_them(deg):
+    nodes, struts, radii = _vee(deg)
+    a = fuse_lattice(nodes, struts, radii)
+    b = fuse_lattice(nodes, struts, radii, crossings=False)
+    assert (a.direct_nodes, a.hubs, a.glue_mode) == (3, 0, "none")
+    assert b.hubs == 1
+    for r in (a, b):
+        assert count(r.shape, TopAbs_SOLID) == 1 and is_valid(r.shape)
+    assert _precise_volume(a.shape) == pytest.approx(_precise_volume(b.shape), rel=1e-6)
+    # The two strut faces share the half-ellipse, in two pieces that meet at its tip, in the bisector plane.
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    pieces = _ellipse_edges(a.shape)
+    assert len(pieces) == 2
+    w = np.array([1.0, 0, 0]) - nodes[2]
+    for e in pieces:
+        c = BRepAdaptor_Curve(e)
+        for s in np.linspace(c.FirstParameter(), c.LastParameter(), 5):
+            p = c.Value(s)
+            assert abs(np.array([p.X(), p.Y(), p.Z()]) @ w) < 1e-9
+
+
+def test_a_strut_crossed_at_both_ends_is_split_between_its_crossings():
+    # The middle strut crosses a neighbour at each end, in planes turned 90 degrees apart,
+    # so its two faces have their seams on different generators.
+    th = np.radians(30)
+    nodes = np.array([[0, 0, 0], [1, 0, 0], [np.cos(th), np.sin(th), 0], [1 - np.cos(th), 0, np.sin(th)]], float)
+    struts = np.array([[0, 1], [0, 2], [1, 3]])
+    radii = np.full((3, 2), 0.04)
+    a = fuse_lattice(nodes, struts, radii)
+    b = fuse_lattice(nodes, struts, radii, crossings=False)
+    assert (a.direct_nodes, a.hubs) == (4, 0)
+    assert count(a.shape, TopAbs_SOLID) == 1 and is_valid(a.shape)
+    assert len(_ellipse_edges(a.shape)) == 4
+    assert _precise_volume(a.shape) == pytest.approx(_precise_volume(b.shape), rel=1e-6)
+
+
+def test_cones_that_cross_stay_boolean_hubs():
+    nodes, struts, radii = _vee(31)
+    radii = np.array([[0.04, 0.03], [0.04, 0.03]])
+    r = fuse_lattice(nodes, struts, radii)
+    assert r.hubs == 1 and count(r.shape, TopAbs_SOLID) == 1 and is_valid(r.shape)
+
+
+def test_a_crossing_reads_back_from_step_as_the_same_solid(tmp_path):
+    from cqcell.cad.export import check_step, write_step
+
+    nodes, struts, radii = _vee(31)
+    a = fuse_lattice(nodes, struts, radii)
+    path = tmp_path / "vee.step"
+    write_step(a.shape, path)
+    got = check_step(path, a.volume)
+    assert got["ok"] and got["solids"] == 1 and got["valid"]
+
+
 # A diamond-cell node from the half cylinder (cell side 0.35): four struts at
 # about 104 degrees on a sphere 1.4 times their radius. OCCT 7.9 returned no
 # valid solid for it with the pole and seam between the holes.

@@ -10,6 +10,11 @@ and each circle is one edge that the sphere and the strut both use, so the
 shell closes by construction. Only each circle's curve in the sphere's
 (u, v) parameters has to be computed, by projection.
 
+Nodes whose struts cross outside the sphere in pairs
+(:func:`cqcell.truss.crossings.crossing_pairs`) are built here too: each
+pair shares a half-ellipse and leaves one two-arc hole in the sphere
+(:mod:`cqcell.cad.crossing`).
+
 A strut from a clean node to a hub that still needs a boolean ends in a disc
 at the strut's cut point; the hub ends in the same disc, and glue joins the
 two. Each connected piece of the clean part becomes one solid.
@@ -36,6 +41,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..truss.hubs import holes_by_node
+from .crossing import Crossings, circle_arcs
 from .solids import seam_clearance, sphere_frame
 
 _TOL = 1e-7  # OCCT's confusion tolerance: edges start there and SameParameter raises it as needed
@@ -134,27 +140,76 @@ def _disc(edge: TopoDS_Edge, centre, normal) -> TopoDS_Face:
     return BRepBuilderAPI_MakeFace(gp_Pln(_pnt(centre), _dir(normal)), wire, True).Face()
 
 
-def _sphere(centre, R: float, frame, holes: list[TopoDS_Edge]) -> TopoDS_Face | None:
-    """Sphere face with one hole per circle edge (as the tubes use them); None if OCCT finds it invalid."""
+def _sphere(centre, R: float, frame, holes: list[list[TopoDS_Edge]]) -> TopoDS_Face | None:
+    """Sphere face with one hole per loop of edges (as the struts' faces use them); None if OCCT finds it invalid.
+
+    A loop is one circle, or the two ring arcs of a crossing pair (:mod:`cqcell.cad.crossing`).
+    """
     axis, seam = frame
     surf = Geom_SphericalSurface(gp_Ax3(_pnt(centre), _dir(axis), _dir(seam)), float(R))
     face = BRepBuilderAPI_MakeFace(surf, _TOL).Face()
     loc = TopLoc_Location()
-    for e in holes:
-        ad = BRepAdaptor_Curve(e)
-        c2 = GeomProjLib.Curve2d_s(BRep_Tool.Curve_s(e, 0.0, 0.0), ad.FirstParameter(), ad.LastParameter(), surf)
-        if c2 is None:
+    for loop in holes:
+        wire = BRepBuilderAPI_MakeWire()
+        for e in loop:
+            ad = BRepAdaptor_Curve(e)
+            c2 = GeomProjLib.Curve2d_s(BRep_Tool.Curve_s(e, 0.0, 0.0), ad.FirstParameter(), ad.LastParameter(), surf)
+            if c2 is None:
+                return None
+            _BUILDER.UpdateEdge(e, c2, surf, loc, _TOL)
+            # The projection is an approximation: measure its deviation into the edge tolerance.
+            _BUILDER.SameParameter(e, False)
+            BRepLib.SameParameter_s(e, _TOL, False)
+            if BRep_Tool.Tolerance_s(e) > 1e-4 * R:  # a gross misfit only: tolerances are absolute
+                return None
+        for e in reversed(loop):
+            wire.Add(TopoDS.Edge_s(e.Reversed()))
+        if not wire.IsDone():
             return None
-        _BUILDER.UpdateEdge(e, c2, surf, loc, _TOL)
-        # The projection is an approximation: measure its deviation into the edge tolerance.
-        _BUILDER.SameParameter(e, False)
-        BRepLib.SameParameter_s(e, _TOL, False)
-        if BRep_Tool.Tolerance_s(e) > 1e-4 * R:  # a gross misfit only: tolerances are absolute
-            return None
-        _BUILDER.Add(face, BRepBuilderAPI_MakeWire(TopoDS.Edge_s(e.Reversed())).Wire())
+        _BUILDER.Add(face, wire.Wire())
     if not BRepCheck_Analyzer(face, True).IsValid():
         return None
     return face
+
+
+def _crossed_strut(
+    cross: Crossings, s: int, crossed: list[int], ca: bool, cb: bool, cut: float, length: float, M, t, out, holes
+) -> list[int]:
+    """Faces of strut ``s``, which crosses its partner at the ends in ``crossed``; the nodes to build by boolean if one fails.
+
+    A strut crossed at both ends is split where its two crossings leave the
+    most room, in two faces whose seams each run through their own tip.
+    """
+    r = float(cross.radii[s, 0])
+    if len(crossed) == 2:
+        ka, kb = cross.tip_distance(s, 0), cross.tip_distance(s, 1)
+        mid = 0.5 * (ka + length - kb)
+        f0 = cross.frame(s, 0)
+        arcs = circle_arcs(f0.origin + mid * f0.axis, f0.axis, f0.x, r, [cross.seam_point(s, 0, mid), cross.seam_point(s, 1, length - mid)])
+        bad = []
+        for e in (0, 1):
+            face = cross.face(s, e, arcs)
+            if face is None:
+                bad.append(int(cross.struts[s, e]))
+            else:
+                out.append(face[0])
+        return bad
+    e = crossed[0]
+    f = cross.frame(s, e)
+    plain = cb if e == 0 else ca  # the other end is a ring on a sphere built here, else a disc at the cut
+    reach = length - t[s, 1 - e] if plain else (cut if e == 0 else length - cut)
+    centre = f.origin + reach * f.axis
+    arcs = circle_arcs(centre, f.axis, f.x, r, [cross.seam_point(s, e, reach)])
+    face = cross.face(s, e, arcs)
+    if face is None:
+        return [int(cross.struts[s, e])]
+    out.append(face[0])
+    (edge,) = face[1]
+    if plain:
+        holes.setdefault(int(cross.struts[s, 1 - e]), []).append([edge])
+    else:
+        out.append(_disc(edge, M, f.axis))
+    return []
 
 
 @dataclass
@@ -174,6 +229,7 @@ def direct_solids(
     t: np.ndarray,
     frames: dict[int, tuple],
     tick=None,
+    partner: dict | None = None,
 ) -> DirectPart:
     """Build the clean part of the lattice face by face.
 
@@ -195,6 +251,10 @@ def direct_solids(
         (:func:`sphere_frames`).
     tick : callable or None
         Called as ``tick(nodes_done)`` now and then.
+    partner : dict or None
+        Strut ends that cross their partner outside the sphere,
+        ``(strut, end) -> (strut, end)``
+        (:func:`cqcell.truss.crossings.crossing_pairs`).
 
     Returns
     -------
@@ -210,37 +270,44 @@ def direct_solids(
     clean[list(frames)] = True
     ca, cb = clean[struts[:, 0]], clean[struts[:, 1]]
     touched = np.flatnonzero(ca | cb)
-    holes: dict[int, list[TopoDS_Edge]] = {}
+    holes: dict[int, list[list[TopoDS_Edge]]] = {}
     faces_of: dict[int, list[TopoDS_Face]] = {}
     # Struts between clean nodes join their pieces; the others end in a disc.
     both = np.flatnonzero(ca & cb)
     n = len(nodes)
     graph = coo_matrix((np.ones(len(both)), (struts[both, 0], struts[both, 1])), shape=(n, n))
     _, piece = connected_components(graph, directed=False)
+    cross = Crossings(nodes, struts, u, radii_ends, R, t, partner or {})
+    failed: set[int] = set()
     for s in touched.tolist():
         a, b = int(struts[s, 0]), int(struts[s, 1])
         cut = float((M[s] - p[s]) @ u[s])
+        out = faces_of.setdefault(int(piece[a if ca[s] else b]), [])
+        crossed = [e for e, ok in ((0, ca[s]), (1, cb[s])) if ok and (s, e) in cross.partner]
+        if crossed:
+            failed.update(_crossed_strut(cross, s, crossed, ca[s], cb[s], cut, float(length[s]), M[s], t, out, holes))
+            continue
         t0 = t[s, 0] if ca[s] else cut
         t1 = length[s] - t[s, 1] if cb[s] else cut
         face, lo, hi = _tube(p[s], u[s], float(radii_ends[s, 0]), float(slope[s]), float(t0), float(t1))
-        key = a if ca[s] else b
-        out = faces_of.setdefault(int(piece[key]), [])
         out.append(face)
         if ca[s]:
-            holes.setdefault(a, []).append(lo)
+            holes.setdefault(a, []).append([lo])
         else:
             out.append(_disc(lo, M[s], -u[s]))
         if cb[s]:
-            holes.setdefault(b, []).append(hi)
+            holes.setdefault(b, []).append([hi])
         else:
             out.append(_disc(hi, M[s], u[s]))
-    failed = []
+    for (s, e), other in cross.partner.items():
+        if (s, e) < other and clean[struts[s, e]]:
+            holes.setdefault(int(struts[s, e]), []).append(cross.hole(s, e))
     for i, (v, hv) in enumerate(holes.items()):
         if tick and i % 50 == 49:
             tick(i + 1)
-        face = _sphere(nodes[v], float(R[v]), frames[v], hv)
+        face = None if v in failed else _sphere(nodes[v], float(R[v]), frames[v], hv)
         if face is None:
-            failed.append(v)
+            failed.add(v)
             continue
         faces_of[int(piece[v])].append(face)
     if tick:
@@ -256,4 +323,4 @@ def direct_solids(
         _BUILDER.MakeSolid(solid)
         _BUILDER.Add(solid, shell)
         solids.append(solid)
-    return DirectPart(solids, failed)
+    return DirectPart(solids, sorted(failed))

@@ -37,6 +37,7 @@ from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
+from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
@@ -225,6 +226,7 @@ def fuse_lattice(
     bodies: int = 1,
     seams: dict[int, np.ndarray] | None = None,
     trim: TrimPlan | None = None,
+    crossings: bool = True,
 ) -> FuseResult:
     """Build and fuse the lattice into valid solids, one per connected piece of the lattice.
 
@@ -257,6 +259,10 @@ def fuse_lattice(
     trim : TrimPlan or None
         Cuts at the cells' envelope (``--trim``): its nodes are built as
         hubs, each sphere and strut piece cut before the hub's boolean.
+    crossings : bool
+        Also build face by face the nodes whose struts cross outside the
+        sphere in pairs (:mod:`cqcell.cad.crossing`); False leaves them to
+        the boolean hubs.
 
     Returns
     -------
@@ -264,17 +270,21 @@ def fuse_lattice(
     """
     lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
     frames: dict[int, tuple] = {}  # nodes built face by face, with their sphere frames
-    t = None
+    t, partner = None, {}
     if direct and with_nodes:
         u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
         prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
         clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
+        if crossings:
+            cut = np.einsum("ij,ij->i", lay.M - nodes[struts[:, 0]], u)
+            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, _HOLE_MARGIN)
+            clean |= paired
         if trim is not None:
             clean &= ~trim.forced
         frames = sphere_frames(struts, u, t, rho, clean, prefer)
     try:
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim, partner)
     except CadError as exc:
         if not frames:
             raise
@@ -318,7 +328,19 @@ def _hub_jobs(
 
 
 def _fuse(
-    nodes, struts, radii_ends, with_nodes, lay: HubLayout, frames: dict, t, engine, progress, bodies: int = 1, seams=None, trim=None
+    nodes,
+    struts,
+    radii_ends,
+    with_nodes,
+    lay: HubLayout,
+    frames: dict,
+    t,
+    engine,
+    progress,
+    bodies: int = 1,
+    seams=None,
+    trim=None,
+    partner=None,
 ) -> FuseResult:
     """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
@@ -343,7 +365,7 @@ def _fuse(
                         progress(done_direct + batch.hubs_done(), total)
 
                 try:
-                    part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, frames, tick)
+                    part = direct_solids(nodes, struts, radii_ends, lay.R, lay.M, t, frames, tick, partner)
                 except Exception as exc:  # a kernel exception: the caller's all-boolean fallback applies
                     raise CadError(f"the face-by-face build raised {type(exc).__name__}: {exc}") from exc
                 if part.failed:
