@@ -116,6 +116,7 @@ def case_peer(target: int) -> dict:
 
     from cqcell.cad.fuse import fuse_shapes
     from cqcell.cad.solids import count, is_valid, node_solid, strut_solid, volume
+    from cqcell.errors import CadError
     from cqcell.truss.nodes import node_radii
 
     _, res = _graph_for(target)
@@ -125,7 +126,10 @@ def case_peer(target: int) -> dict:
     shapes += [node_solid(g.nodes[v], R[v]) for v in np.unique(g.struts)]
     print("START", flush=True)  # the watcher times a stopped fuse from here
     t0 = time.perf_counter()
-    shape = fuse_shapes(shapes)  # the kernel call our hubs use, here on everything at once
+    try:
+        shape = fuse_shapes(shapes)  # the kernel call our hubs use, here on everything at once
+    except CadError:  # OCCT reported an error: no shape, but the time spent counts
+        return {"struts": len(g.struts), "seconds": time.perf_counter() - t0, "solids": 0, "valid": False, "volume": 0.0}
     wall = time.perf_counter() - t0
     return {
         "struts": len(g.struts),
@@ -227,7 +231,11 @@ def main() -> None:
             o |= {"stl_seconds": float("nan"), "step_ok": True, "stl_ok": True}
         if "struts" in p:
             ps, pm = f"{p['seconds']:.1f}", f"{p['peak_mb']:.0f}"
-            res = f"{p['solids']} solid{'s' if p['solids'] != 1 else ''}{'' if p['valid'] else ', invalid'}"
+            res = (
+                "kernel error"
+                if not p["solids"]
+                else f"{p['solids']} solid{'s' if p['solids'] != 1 else ''}{'' if p['valid'] else ', invalid'}"
+            )
             speed = f"{p['seconds'] / o['seconds']:.1f}x"
         elif p.get("timeout") or p.get("out_of_memory"):
             ps, pm = f">{p['seconds']:.0f}", f">{p['peak_mb']:.0f}" if p.get("out_of_memory") else f"{p['peak_mb']:.0f}"
@@ -239,9 +247,33 @@ def main() -> None:
         print(
             f"{o['struts']:>7d} {o['seconds']:>10.1f} {o['peak_mb']:>8.0f} {o['brep_seconds']:>8.1f} {o['stl_seconds']:>6.1f} {ps:>16s} {pm:>8s} {res:>14s} {speed:>9s} {m.get('seconds', float('nan')):>17.1f} {so.get('seconds', float('nan')):>15.1f}{ok}"
         )
+    _print_targets(rows)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
+
+
+def _print_targets(rows: list[dict]) -> None:
+    """Each speed target beside the figure this run measured."""
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "NOT met"
+
+    print()
+    print("targets, measured in this run:")
+    for r in rows:
+        o, p, m, so = r["ours"], r["peer"], r["manifold"], r.get("stlonly", {})
+        n = o.get("struts") or so.get("struts") or r["target"]
+        if 500 <= n <= 2000 and "seconds" in o and "seconds" in p and "struts" in p:
+            ratio = p["seconds"] / o["seconds"]
+            print(f"  whole run at least 10x a one-shot fuse near 1,000 struts: {n:,} struts, {ratio:.1f}x  [{verdict(ratio >= 10)}]")
+        if n >= 8000 and "seconds" in so:
+            print(
+                f"  --stl-only whole run at 10,000 struts within 5 s: {n:,} struts, {so['seconds']:.1f} s  [{verdict(so['seconds'] <= 5)}]"
+            )
+        if "seconds" in so and "seconds" in m:
+            ratio = m["seconds"] / so["seconds"]
+            print(f"  --stl-only at least 10x a manifold3d batch union: {n:,} struts, {ratio:.1f}x  [{verdict(ratio >= 10)}]")
 
 
 if __name__ == "__main__":
