@@ -313,12 +313,16 @@ def _descendants(pid: int) -> list[int]:
 
 @pytest.mark.parametrize("group", [False, True], ids=["process", "terminal"])
 def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path, group):
-    # Interrupt the demo while its dask workers build hubs: exit 130, one line
+    # Interrupt a run while its dask workers build hubs: exit 130, one line
     # on stderr and no traceback, no output file, no process left behind.
     # A terminal's Ctrl-C reaches the whole process group, workers included.
-    out = tmp_path / "demo"
+    # The diamond cell's large strut holes make about 300 boolean hubs here;
+    # the demo's lattice now has too few to send to workers.
+    stl = write_binary_stl(tmp_path / "s.stl", half_cylinder())
+    out = tmp_path / "out"
+    cell = ["--cell", "diamond", "--cell-size", "0.35", "--offset", "0.33", "--sample-length", "0.025", "--strut-diameter", "0.042"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cqcell", "demo", "--out", str(out)],
+        [sys.executable, "-m", "cqcell", "run", str(stl), *cell, "--angle-criterion", "0.87", "--out", str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -331,7 +335,7 @@ def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path, group):
         if len(workers) >= 2:
             break
         time.sleep(0.2)
-    assert workers, "the demo never started its workers"
+    assert workers, "the run never started its workers"
     time.sleep(3)  # the workers are building hubs
     if group:
         os.killpg(proc.pid, signal.SIGINT)
