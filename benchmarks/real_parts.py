@@ -133,7 +133,7 @@ def _settings(path: Path, wall: float | None) -> tuple[float, float, float]:
 def _admesh(stl: Path) -> str:
     if shutil.which("admesh") is None:
         return "admesh not installed"
-    text = subprocess.run(["admesh", str(stl)], capture_output=True, text=True).stdout
+    text = subprocess.run(["admesh", str(stl)], capture_output=True, text=True, errors="replace").stdout
     want = ["Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Normals fixed", "Number of parts"]
     vals = []
     for key in want:
@@ -151,7 +151,7 @@ def run_part(name: str, path: Path, wall: float | None, out: Path, step: bool, t
         argv.append("--stl-only")
     t0 = time.perf_counter()
     try:
-        p = subprocess.run(argv, capture_output=True, text=True, timeout=timeout)
+        p = subprocess.run(argv, capture_output=True, text=True, errors="replace", timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"name": name, "L": L, "D": D, "status": -1, "seconds": timeout, "step": step, "error": f"stopped after {timeout:g} s"}
     wall_s = time.perf_counter() - t0
