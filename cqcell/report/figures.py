@@ -153,7 +153,9 @@ def histograms_png(mesh, offset_points: np.ndarray, cell_size: float, distance: 
         lo, hi = (float(data.min()), float(data.max())) if data.size else (0.0, 1.0)
         # Constant data (an exact offset) gets a readable +-0.1 % window instead of a 1e-9 one.
         pad = 1e-3 * max(abs(lo), 1e-12) if hi - lo < 1e-6 * max(abs(lo), 1e-12) else 0.0
-        ax.hist(data, bins=40, range=(lo - pad, hi + pad), color="#4d4d4d")
+        # One filled step patch per panel: ax.hist draws a patch per bin.
+        counts, edges = np.histogram(data, bins=40, range=(lo - pad, hi + pad))
+        ax.stairs(counts, edges, fill=True, color="#4d4d4d")
         ax.ticklabel_format(axis="x", useOffset=False)
         ax.set_xlabel(label)
         ax.set_ylabel("count")
