@@ -159,6 +159,7 @@ class Crossings:
         self._frames: dict[tuple[int, int], Frame] = {}
 
     def direction(self, s: int, e: int) -> np.ndarray:
+        """(3,) unit direction of strut ``s`` leaving its node at end ``e``."""
         return self.u[s] if e == 0 else -self.u[s]
 
     def frame(self, s: int, e: int) -> Frame:
@@ -179,6 +180,12 @@ class Crossings:
         return float(self.radii[s, e]) / np.tan(0.5 * theta)
 
     def junction(self, s: int, e: int) -> Junction:
+        """The pair's half-ellipse (in two pieces, T -> P and Q -> T) and both ring arcs, built on first use.
+
+        Each end's entry gives the ellipse pieces in the order and
+        orientation in which that strut's face runs with u increasing, and
+        its ring arc, which runs the long way round from P to Q or Q to P.
+        """
         key = (s, e)
         if key in self._junctions:
             return self._junctions[key]
