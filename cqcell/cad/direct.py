@@ -94,7 +94,7 @@ def sphere_frames(
         clean node missing from it has to be built by boolean.
     """
     frames = {}
-    for v, dirs, alpha in holes_by_node(struts, u, t, rho):
+    for v, dirs, alpha, _ in holes_by_node(struts, u, t, rho):
         if clean[v]:
             for frame in [*(prefer or {}).get(v, []), sphere_frame(dirs)]:
                 if (seam_clearance(dirs, *frame) > alpha + _SEAM_MARGIN).all():

@@ -19,6 +19,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .hubs import hole_slack, holes_by_node
+
 _CLEAR = 1e-4  # radians by which a pair's holes must overlap: less leaves an ellipse arc near the tolerances
 _ROOM = 0.05  # of the strut's length kept between a crossing's tip and the strut's other end or cut
 
@@ -66,74 +68,48 @@ def crossing_pairs(
     """
     paired = np.zeros(n, dtype=bool)
     partner: dict[tuple[int, int], tuple[int, int]] = {}
+    tip: dict[tuple[int, int], float] = {}  # axial reach of each pair's crossing
     sizes = np.bincount(labels, minlength=n)
     cylinder = np.abs(radii_ends[:, 0] - radii_ends[:, 1]) <= 1e-9 * radii_ends.max(axis=1)
-    ends = np.concatenate(
-        [
-            np.column_stack([np.arange(len(struts)), np.zeros(len(struts), int)]),
-            np.column_stack([np.arange(len(struts)), np.ones(len(struts), int)]),
-        ]
-    )
-    nodes_of = np.concatenate([struts[:, 0], struts[:, 1]])
-    order = np.argsort(nodes_of, kind="stable")
-    bounds = np.flatnonzero(np.r_[True, nodes_of[order][1:] != nodes_of[order][:-1], True])
     short = t.sum(axis=1) > 0.98 * length
-    for s0, s1 in zip(bounds[:-1], bounds[1:]):
-        idx = order[s0:s1]
-        v = int(nodes_of[idx[0]])
-        if len(idx) < 2 or sizes[labels[v]] != 1:
+    for v, dirs, alpha, se in holes_by_node(struts, u, t, rho):
+        if len(se) < 2 or sizes[labels[v]] != 1 or short[se[:, 0]].any():
             continue
-        se = ends[idx]
-        sgn = np.where(se[:, 1] == 0, 1.0, -1.0)
-        dirs = u[se[:, 0]] * sgn[:, None]
-        alpha = np.arctan2(rho[se[:, 0], se[:, 1]], t[se[:, 0], se[:, 1]])
-        sep = np.arccos(np.clip(dirs @ dirs.T, -1, 1))
-        np.fill_diagonal(sep, np.inf)
-        slack = sep - alpha[:, None] - alpha[None, :]
+        sep, slack = hole_slack(dirs, alpha)
         near = slack < margin
-        if not near.any() or short[se[:, 0]].any():
+        if not near.any():
             continue
         _, comp = connected_components(coo_matrix(near.astype(int)), directed=False)
         counts = np.bincount(comp)
         if counts.max() != 2:
             continue
         pairs = [np.flatnonzero(comp == c) for c in np.flatnonzero(counts == 2)]
-        if all(_separable(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t) for i, j in pairs):
+        reach = [_reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t) for i, j in pairs]
+        if all(k is not None for k in reach):
             paired[v] = True
-            for i, j in pairs:
+            for (i, j), k in zip(pairs, reach):
                 a, b = (int(se[i, 0]), int(se[i, 1])), (int(se[j, 0]), int(se[j, 1]))
                 partner[a], partner[b] = b, a
+                tip[a] = tip[b] = k
     # A strut paired at both ends needs room for both crossings.
-    for (s, e), _ in list(partner.items()):
-        if e == 0 and (s, 1) in partner:
-            r = radii_ends[s, 0]
-            ka = r / np.tan(0.5 * _angle(partner, s, 0, u, struts))
-            kb = r / np.tan(0.5 * _angle(partner, s, 1, u, struts))
-            if ka + kb > (1 - 2 * _ROOM) * length[s]:
-                for v in (struts[s, 0], struts[s, 1]):
-                    paired[v] = False
+    for s, e in list(partner):
+        if e == 0 and (s, 1) in partner and tip[(s, 0)] + tip[(s, 1)] > (1 - 2 * _ROOM) * length[s]:
+            paired[struts[s]] = False
     return paired, {k: p for k, p in partner.items() if paired[struts[k[0], k[1]]]}
 
 
-def _angle(partner, s: int, e: int, u: np.ndarray, struts: np.ndarray) -> float:
-    s2, e2 = partner[(s, e)]
-    d1 = u[s] * (1.0 if e == 0 else -1.0)
-    d2 = u[s2] * (1.0 if e2 == 0 else -1.0)
-    return float(np.arccos(np.clip(d1 @ d2, -1, 1)))
-
-
-def _separable(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t) -> bool:
-    """Whether ends ``i`` and ``j`` of one node cross in a half-ellipse that the face-by-face build can use."""
+def _reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t) -> float | None:
+    """Axial reach of the half-ellipse where ends ``i`` and ``j`` of one node cross; None if the face-by-face build cannot use it."""
     (si, ei), (sj, ej) = se[i], se[j]
     if not (cylinder[si] and cylinder[sj]):
-        return False  # cones cross in a curve that is not planar
+        return None  # cones cross in a curve that is not planar
     r = radii_ends[si, ei]
     if abs(radii_ends[sj, ej] - r) > 1e-9 * r or slack[i, j] > -_CLEAR:
-        return False
-    k = r / np.tan(0.5 * sep[i, j])
+        return None
+    k = float(r / np.tan(0.5 * sep[i, j]))
     for s, e in ((si, ei), (sj, ej)):
         # The other end: its ring, or the cut where a boolean hub takes over; the nearer bounds the face.
         far = min(length[s] - t[s, 1 - e], cut[s] if e == 0 else length[s] - cut[s])
         if k > far - _ROOM * length[s]:
-            return False
-    return True
+            return None
+    return k

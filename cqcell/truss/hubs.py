@@ -162,6 +162,24 @@ def end_rings(struts: np.ndarray, radii_ends: np.ndarray, R: np.ndarray, length:
     return t, rho
 
 
+def ends_by_node(struts: np.ndarray):
+    """Yield, node by node, the strut ends that meet there.
+
+    Yields
+    ------
+    node : int
+    ends : (k, 2) int
+        ``(strut, end)`` rows; ``end`` is 0 at the strut's first node.
+    """
+    m = len(struts)
+    ends = np.column_stack([np.tile(np.arange(m), 2), np.repeat([0, 1], m)])
+    nodes_of = np.concatenate([struts[:, 0], struts[:, 1]])
+    order = np.argsort(nodes_of, kind="stable")
+    bounds = np.flatnonzero(np.r_[True, nodes_of[order][1:] != nodes_of[order][:-1], True])
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        yield int(nodes_of[order[s]]), ends[order[s:e]]
+
+
 def holes_by_node(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray):
     """Yield, node by node, where its struts leave its sphere.
 
@@ -180,15 +198,22 @@ def holes_by_node(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndar
         Unit directions of the node's k struts, leaving the node.
     alpha : (k,) float
         Angular radius of each strut's hole on the sphere.
+    ends : (k, 2) int
+        The ``(strut, end)`` of each hole (:func:`ends_by_node`).
     """
-    ends = np.concatenate([struts[:, 0], struts[:, 1]])
-    dirs = np.concatenate([u, -u])
-    alpha = np.concatenate([np.arctan2(rho[:, 0], t[:, 0]), np.arctan2(rho[:, 1], t[:, 1])])
-    order = np.argsort(ends, kind="stable")
-    ends, dirs, alpha = ends[order], dirs[order], alpha[order]
-    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
-    for s, e in zip(bounds[:-1], bounds[1:]):
-        yield int(ends[s]), dirs[s:e], alpha[s:e]
+    for v, se in ends_by_node(struts):
+        dirs = u[se[:, 0]] * np.where(se[:, 1] == 0, 1.0, -1.0)[:, None]
+        yield v, dirs, np.arctan2(rho[se[:, 0], se[:, 1]], t[se[:, 0], se[:, 1]]), se
+
+
+def hole_slack(dirs: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angles between a node's holes and the gaps between their rims, both (k, k) radians (inf on the diagonal).
+
+    A negative gap means the two holes overlap.
+    """
+    sep = np.arccos(np.clip(dirs @ dirs.T, -1, 1))
+    np.fill_diagonal(sep, np.inf)
+    return sep, sep - alpha[:, None] - alpha[None, :]
 
 
 def clean_nodes(
@@ -220,11 +245,7 @@ def clean_nodes(
     sizes = np.bincount(labels, minlength=n)
     clean[used] = sizes[labels[used]] == 1
     clean[struts[t.sum(axis=1) > 0.98 * length].ravel()] = False
-    for v, dirs, alpha in holes_by_node(struts, u, t, rho):
-        if not clean[v] or len(dirs) < 2:
-            continue
-        sep = np.arccos(np.clip(dirs @ dirs.T, -1, 1))
-        np.fill_diagonal(sep, np.inf)
-        if (sep < alpha[:, None] + alpha[None, :] + margin).any():
+    for v, dirs, alpha, _ in holes_by_node(struts, u, t, rho):
+        if clean[v] and len(dirs) > 1 and (hole_slack(dirs, alpha)[1] < margin).any():
             clean[v] = False
     return clean
