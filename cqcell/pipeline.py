@@ -71,6 +71,7 @@ class Result:
     prepared: Prepared | None = None
     skins: SkinPlan | None = None
     preview: object | None = None  # cqcell.mesh_out.preview.Preview: a light mesh for viewers
+    surface_faces: np.ndarray | None = None  # (e, 4) int: every surface element, -1 padded, left-out cells' included
 
 
 def _timed(report: dict, name: str):
@@ -215,6 +216,7 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
             f"every cell would be thinner than {100 * MIN_SCALE:.0f} % of the layer: the part's walls are thinner than the "
             f"layer; use an --offset of at most {thickest:.3g} and a --cell-size close to it"
         )
+    surface_faces = _element_faces(mesh)  # the whole surface, which --trim keeps the lattice inside
     if len(offsets.bad_elements):
         # Cells that fold even at the thinnest layer are left out, not built inside out.
         log.warning(
@@ -239,7 +241,15 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
         raise CadError(
             f"cell check failed: {report['cells']['non_positive_jacobians']} cell(s) have a non-positive Jacobian after thinning"
         )
-    return Result(cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared, skins=skins)
+    return Result(
+        cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared, skins=skins, surface_faces=surface_faces
+    )
+
+
+def _element_faces(mesh) -> np.ndarray:
+    """(e, 4) int: the mesh's quads, then its triangles padded with -1."""
+    tris = np.c_[mesh.tris.reshape(-1, 3), np.full(len(mesh.tris), -1)]
+    return np.vstack([mesh.quads.reshape(-1, 4), tris]).astype(np.int64)
 
 
 def _cells(mesh, offsets, skins: SkinPlan, offset: float):
@@ -494,8 +504,10 @@ def _trim_plan(res: Result, layout):
     """The cuts of ``--trim`` (None when it is off), and their counts in the report."""
     cfg, g = res.config, res.graph
     skins = res.skins if res.skins is not None and res.skins.any else None
-    # Off unless asked for: on the corpus's plate with bolt holes the cut lattice still splits in two (see the README).
-    on = bool(cfg.trim)
+    # By default on for closed parts and with skins, where a sphere standing out would be a bump on the part's face
+    # or would poke through a skin's open side; off on open surfaces, whose lattice users often cut or fuse themselves.
+    closed = res.prepared is not None and bool(res.prepared.bodies) and all(b.closed for b in res.prepared.bodies)
+    on = bool(cfg.trim) if cfg.trim is not None else (closed or skins is not None)
     res.report["trim"] = {"on": on, "default": cfg.trim is None}
     if not on:
         return None
@@ -509,7 +521,8 @@ def _trim_plan(res: Result, layout):
     c = res.cells
     layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
     with _timed(res.report, "trim"):
-        plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, tuple(kinds))
+        faces = res.surface_faces if res.surface_faces is not None else _element_faces(res.mesh)
+        plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, tuple(kinds), (faces, np.asarray(res.mesh.on_surface_edge, bool)))
     res.report["trim"] |= plan.stats | {"at": kinds}
     return plan
 

@@ -80,21 +80,35 @@ def test_envelope_of_one_hex_and_reflex_creases():
     assert len(corners) == 6
     centroid = pts[corners].mean(axis=1)
     assert np.all(np.einsum("ij,ij->i", inward, 0.5 - centroid) > 0)  # every normal points into the cell
-    v = np.zeros(3)
-    # A convex corner (the inside of a box): two separate cuts, each keeping its half-space.
-    convex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros((2, 3)), np.array([[0, 0.5, 0.5], [0.5, 0.5, 0]]))
+    v, feet = np.zeros(3), np.zeros((3, 3))
+    # A convex corner (the inside of a box): faces on x = 0 and z = 0 sharing an edge; two cuts, each keeping its half-space.
+    P = np.array([[0, 0, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [1, 0, 0], [1, 1, 0]], float)
+    convex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet[:2], np.array([[0, 1, 2, 3], [0, 4, 5, 1]]), P)
     assert sorted(len(c) for c in convex) == [1, 1]
     # A reflex crease (a bracket's inner corner seen from the layer): one cut keeping the union of both.
-    reflex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros((2, 3)), np.array([[0, 0.5, -0.5], [-0.5, 0.5, 0]]))
+    reflex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet[:2], np.array([[0, 1, 2, 3], [0, 4, 5, 1]]), -P)
     assert [len(c) for c in reflex] == [2]
+    # A hole's rim: walls x = 0 (y < 0) and y = 0 (x < 0) meet at a reflex edge round the hole x, y < 0; the top
+    # face z = 0 next to the second wall passes behind the first wall's plane, but meets no wall at a reflex edge.
+    P = np.array([[0, 0, 0], [0, -1, 0], [0, -1, -1], [0, 0, -1], [-1, 0, 0], [-1, 0, -1], [-1, 1, 0], [0, 1, 0]], float)
+    normals = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])
+    rim = _node_planes(v, normals, feet, np.array([[0, 1, 2, 3], [0, 3, 5, 4], [0, 4, 6, 7]]), P)
+    assert sorted(len(c) for c in rim) == [1, 2]
+    top = next(c for c in rim if len(c) == 1)
+    np.testing.assert_allclose(top[0], [0, 0, -1, 0])  # the top face is a cut of its own: nothing stands above it
 
 
 @pytest.mark.slow
-def test_a_trim_that_fails_its_checks_falls_back_with_a_warning(tmp_path, capsys):
-    """The bolt-hole plate of the real-parts corpus: the trimmed mesh splits; the run warns and goes on untrimmed."""
+def test_bolt_hole_plate_is_trimmed_by_default(tmp_path, capsys):
+    """The bolt-hole plate of the real-parts corpus, a closed part: trimmed without asking, stitched, inside its faces.
+
+    Its corners are left out (the layers from three faces squeeze them), so the cut there must come from the
+    surface itself, not from cells that are no longer there; the rims of its holes meet the top at convex edges.
+    """
     import json
 
     import cadquery as cq
+    import trimesh
 
     from cqcell.cli import main
 
@@ -104,21 +118,23 @@ def test_a_trim_that_fails_its_checks_falls_back_with_a_warning(tmp_path, capsys
     stl = tmp_path / "plate.stl"
     cq.exporters.export(p, str(stl), tolerance=0.05, angularTolerance=0.2)
     out = tmp_path / "o"
-    assert main(["run", str(stl), "--cell-size", "5", "--offset", "2.5", "--stl-only", "--trim", "--out", str(out)]) == 0
+    assert main(["run", str(stl), "--cell-size", "5", "--offset", "2.5", "--stl-only", "--out", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "the lattice is built untrimmed" in err
+    assert "untrimmed" not in err and "not used" not in err
     rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
-    assert rep["trim"]["on"] is False and "failed" in rep["trim"] and rep["stl"]["ok"]
-    assert rep["timings_s"]["stl_trim_attempt"] > 0 and rep["timings_s"]["stl"] > 0  # the attempt is counted apart
+    assert rep["trim"]["on"] and rep["trim"]["default"] and rep["stl"]["ok"] and rep["stl"]["method"] == "stitched"
+    v = trimesh.load(out / "lattice.stl").vertices
+    assert np.all(np.abs(v) <= np.array([40.0, 30.0, 3.0]) + 1e-4)  # no bump on the top, the bottom or the sides
+    np.testing.assert_allclose(np.abs(v).max(axis=0), [40.0, 30.0, 3.0], atol=1e-4)  # and the lattice reaches them
 
 
 def test_panel_with_a_skin_is_trimmed_at_its_edges_and_outer_side_only():
     from cqcell.shapes import half_cylinder
 
     kw = dict(cell_size=0.4, offset=0.3, cell="bcc", strut_diameter=0.05, skin=0.05, stl_only=True)
-    loose = cqcell.lattice(half_cylinder(radius=1, height=0.8), **kw).stl_mesh.bounds
-    lat = cqcell.lattice(half_cylinder(radius=1, height=0.8), trim=True, **kw)
-    assert lat.report["trim"]["at"] == ["side", "outer"] and lat.report["stl"]["ok"]
+    loose = cqcell.lattice(half_cylinder(radius=1, height=0.8), trim=False, **kw).stl_mesh.bounds
+    lat = cqcell.lattice(half_cylinder(radius=1, height=0.8), **kw)  # with a skin, trimmed by default
+    assert lat.report["trim"]["at"] == ["side", "outer"] and lat.report["trim"]["default"] and lat.report["stl"]["ok"]
     b = lat.stl_mesh.bounds
     # The half cylinder runs 0 <= y <= 0.8 with its edges on z = 0; the layer reaches radius 1.3.
     assert loose[0, 1] < -0.03 and loose[1, 1] > 0.83  # untrimmed, edge spheres stand out past the ends

@@ -125,6 +125,52 @@ def envelope_faces(
     return F, n
 
 
+def layer_envelope(cells, kinds: tuple[str, ...], layers: int, surface_faces: np.ndarray, open_edge: np.ndarray):
+    """The faces to trim at: the whole surface, the outer offset, and the sides standing on the surface's open edges.
+
+    Cells left out (thinned away, squeezed) leave notches in the layer. Their
+    floor is still the part's surface, and a sphere next to one must not
+    stand above it, so the surface is taken from the surface mesh, not from
+    the cells kept. The notches' walls are faces of distorted cells, warped
+    far from any plane, and lie inside the layer's room: they are not cut.
+
+    Parameters
+    ----------
+    cells : cqcell.cells.Cells
+    kinds : tuple of str
+        ``surface``, ``outer``, ``side``, as in :func:`envelope_faces`.
+    layers : int
+    surface_faces : (s, 4) int
+        The surface mesh's quads and triangles (-1 padded), into layer 0 of ``cells.points``.
+    open_edge : (n,) bool
+        Surface vertices on the surface's open edges.
+
+    Returns
+    -------
+    corners : (f, 4) int
+    inward : (f, 3) float
+    """
+    cell_kinds = tuple(k for k in kinds if k != "surface")
+    corners, inward = envelope_faces(cells.points, cells.hexes, cells.wedges, cell_kinds, cells.hex_layer, cells.wedge_layer, layers)
+    n = len(open_edge)
+    if "side" in kinds and len(corners):
+        valid = corners >= 0
+        level = np.where(valid, corners // n, -1)
+        outer = np.all(~valid | (level == len(cells.points) // n - 1), axis=1)
+        on_edge = np.all(~valid | open_edge[np.where(valid, corners % n, 0)], axis=1)
+        keep = outer | on_edge
+        corners, inward = corners[keep], inward[keep]
+    if "surface" not in kinds or not len(surface_faces):
+        return corners, inward
+    P = cells.points
+    F = np.asarray(surface_faces, np.int64)
+    a, b, c = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    d = np.where((F[:, 3] >= 0)[:, None], P[np.maximum(F[:, 3], 0)], c)
+    nrm = np.cross(c - a, d - b)  # the surface mesh is wound towards its layer
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+    return np.vstack([corners, F]), np.vstack([inward, nrm])
+
+
 def _closest_on_faces(points: np.ndarray, corners: np.ndarray, q: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest point (k, 3) and distance (k,) from each q[i] to the face faces[i] (a quad as two triangles)."""
     best_d = np.full(len(q), np.inf)
@@ -143,8 +189,28 @@ def _closest_on_faces(points: np.ndarray, corners: np.ndarray, q: np.ndarray, fa
     return best_p, best_d
 
 
-def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, centroids: np.ndarray) -> list[np.ndarray]:
-    """The cuts of one node from the envelope faces it reaches: merged planes, reflex pairs joined into one cut."""
+def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, faces: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+    """The cuts of one node from the envelope faces it reaches: merged planes, reflex creases joined into one cut.
+
+    Parameters
+    ----------
+    v : (3,) float
+    normals, feet : (j, 3) float
+        Each face's inward normal and its point closest to ``v``.
+    faces : (j, 4) int
+        The faces' corners into ``points``, -1 padded for triangles.
+    points : (p, 3) float
+
+    Notes
+    -----
+    Two planes form a reflex crease (a bracket's inner corner seen from the
+    layer) where faces of theirs share an edge and each face, going away
+    from that edge, leaves the other's kept side. The test is made at a
+    shared edge only: at a hole's rim the top face meets each facet of the
+    wall at a convex edge, though it passes behind the plane of a facet it
+    does not touch, and joining them would keep a sphere standing out of the
+    part.
+    """
     groups: list[list[int]] = []
     for i in np.argsort(np.linalg.norm(feet - v, axis=1)):
         for g in groups:
@@ -157,16 +223,29 @@ def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, centroids
     for g in groups:
         n = normals[g].mean(axis=0)
         n /= np.linalg.norm(n)
-        planes.append((n, float(np.mean(feet[g] @ n)), centroids[g[0]]))
-    # Reflex creases: a face of one plane lies outside the other plane's kept side.
-    pairs = [
-        (i, j)
-        for i, (ni, ci, gi) in enumerate(planes)
-        for j, (nj, cj, gj) in enumerate(planes)
-        if i < j and (nj @ gi < cj - 1e-9 or ni @ gj < ci - 1e-9)
-    ]
+        planes.append((n, float(np.mean(feet[g] @ n))))
+    group_of = np.empty(len(normals), np.int64)
+    for k, g in enumerate(groups):
+        group_of[g] = k
+    pairs = []
+    corner_sets = [set(f[f >= 0].tolist()) for f in faces]
+    for a in range(len(faces)):
+        for b in range(a + 1, len(faces)):
+            ga, gb = int(group_of[a]), int(group_of[b])
+            edge = corner_sets[a] & corner_sets[b]
+            if ga == gb or len(edge) < 2:
+                continue
+            mid = points[list(edge)].mean(axis=0)
+            # Each face's direction away from the edge, against the other's normal: both point into the
+            # other's kept side at a convex edge, out of it at a reflex one. Measured from the edge, not from
+            # the planes' offsets, as a warped cell face's plane need not pass through its own edge.
+            into_a = points[list(corner_sets[a])].mean(axis=0) - mid
+            into_b = points[list(corner_sets[b])].mean(axis=0) - mid
+            turn = planes[gb][0] @ into_a / np.linalg.norm(into_a) + planes[ga][0] @ into_b / np.linalg.norm(into_b)
+            if turn < -1e-6:
+                pairs.append((ga, gb))
     label = _components(len(planes), pairs)
-    return [np.array([np.r_[n, c] for (n, c, _), k in zip(planes, label) if k == g]) for g in np.unique(label)]
+    return [np.array([np.r_[n, c] for (n, c), k in zip(planes, label) if k == g]) for g in np.unique(label)]
 
 
 def _components(n: int, pairs) -> np.ndarray:
@@ -209,6 +288,21 @@ def sphere_crosses(cut: np.ndarray, c: np.ndarray, R: float, tol: float) -> bool
     return bool(np.all(cut[:, :3] @ c - cut[:, 3] - R < -tol))
 
 
+def _axis_pair(ca: np.ndarray, cb: np.ndarray, p0: np.ndarray, p1: np.ndarray, u: np.ndarray, length: float):
+    """Planes (4,), (4,) of the cuts ``ca`` (at p0) and ``cb`` (at p1) that one envelope face holds with the strut in it, or None.
+
+    Both ends lie on the plane and the axis runs along it. A cut of several
+    planes (a reflex crease) offers each of its planes.
+    """
+    for pa in ca:
+        if abs(pa[:3] @ u) >= 0.2 or abs(pa[:3] @ p0 - pa[3]) >= 0.2 * length:
+            continue
+        for pb in cb:
+            if pa[:3] @ pb[:3] >= _MERGE_COS and abs(pb[:3] @ u) < 0.2 and abs(pb[:3] @ p1 - pb[3]) < 0.2 * length:
+                return pa, pb
+    return None
+
+
 def trim_plan(
     cells,
     nodes: np.ndarray,
@@ -217,6 +311,7 @@ def trim_plan(
     R: np.ndarray,
     layers: int,
     kinds: tuple[str, ...] = ("surface", "outer", "side"),
+    surface: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TrimPlan:
     """The cuts that keep the lattice inside its cells' envelope.
 
@@ -231,8 +326,14 @@ def trim_plan(
     layers : int
     kinds : tuple of str
         Envelope faces to trim at (a skin's side is left out: there the nodes overlap the skin).
+    surface : ((s, 4) int, (n,) bool) or None
+        The surface mesh's faces and its open-edge vertices (:func:`layer_envelope`);
+        None: every face of the cells that no other cell shares.
     """
-    corners, inward = envelope_faces(cells.points, cells.hexes, cells.wedges, kinds, cells.hex_layer, cells.wedge_layer, layers)
+    if surface is None:
+        corners, inward = envelope_faces(cells.points, cells.hexes, cells.wedges, kinds, cells.hex_layer, cells.wedge_layer, layers)
+    else:
+        corners, inward = layer_envelope(cells, kinds, layers, *surface)
     n, m = len(nodes), len(struts)
     node_cuts: list = [[] for _ in range(n)]
     strut_cuts: list = [[] for _ in range(m)]
@@ -263,7 +364,8 @@ def trim_plan(
     bounds = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1], True]) if len(qi) else np.zeros(1, np.int64)
     for b0, b1 in zip(bounds[:-1], bounds[1:]):
         v = int(qi[b0])
-        node_cuts[v] = _node_planes(nodes[v], inward[fi[b0:b1]], feet[b0:b1], centroid[fi[b0:b1]])
+        f = fi[b0:b1]
+        node_cuts[v] = _node_planes(nodes[v], inward[f], feet[b0:b1], corners[f], pts)
     # Struts: one axis plane for those in the envelope, then the ends' other planes where they cross.
     u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / length[:, None]
     for k in np.flatnonzero([bool(node_cuts[a] or node_cuts[b]) for a, b in struts]).tolist():
@@ -273,24 +375,22 @@ def trim_plan(
         cuts = []
         for i, ca in enumerate(node_cuts[a]):
             for j, cb in enumerate(node_cuts[b]):
-                if len(ca) > 1 or len(cb) > 1 or j in used_b or ca[0, :3] @ cb[0, :3] < _MERGE_COS:
+                if j in used_b:
                     continue
-                pa, pb = ca[0], cb[0]
-                # Both ends on one envelope plane and the axis along it: the strut lies in the envelope.
-                if (
-                    abs(pa[:3] @ u[k]) < 0.2
-                    and abs(pb[:3] @ u[k]) < 0.2
-                    and abs(pa[:3] @ p0 - pa[3]) < 0.2 * length[k]
-                    and abs(pb[:3] @ p1 - pb[3]) < 0.2 * length[k]
-                ):
-                    w = pa[:3] + pb[:3]
-                    w -= (w @ u[k]) * u[k]
-                    w /= np.linalg.norm(w)
-                    cuts.append(np.r_[w, w @ p0][None])
-                    in_env[k] += 1
-                    used_a.add(i)
-                    used_b.add(j)
-                    break
+                pair = _axis_pair(ca, cb, p0, p1, u[k], length[k])
+                if pair is None:
+                    continue
+                # The strut lies in the envelope. Where a reflex cut holds that plane, its other planes only
+                # keep more than the axis plane does, so the whole cut is spent on it.
+                pa, pb = pair
+                w = pa[:3] + pb[:3]
+                w -= (w @ u[k]) * u[k]
+                w /= np.linalg.norm(w)
+                cuts.append(np.r_[w, w @ p0][None])
+                in_env[k] += 1
+                used_a.add(i)
+                used_b.add(j)
+                break
         others = [c for i, c in enumerate(node_cuts[a]) if i not in used_a] + [c for j, c in enumerate(node_cuts[b]) if j not in used_b]
         cuts += [c for c in others if crosses(c, p0, p1, radii_ends[k, 0], radii_ends[k, 1], tol)]
         strut_cuts[k] = cuts
