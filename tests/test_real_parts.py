@@ -214,20 +214,27 @@ def test_two_solids_in_a_step_give_two_valid_solids(tmp_path):
         assert max(bb.xlen, bb.ylen, bb.zlen) <= 8 + 2 * 3 * 0.2
 
 
-def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path):
-    """Short struts in thinned cells overlap their neighbours' cut rings: those hubs merge, and nothing falls back."""
+@pytest.mark.parametrize("trim", [False, None], ids=["untrimmed", "trimmed by default"])
+def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path, trim):
+    """Short struts in thinned cells overlap their neighbours' cut rings: those hubs merge, and nothing falls back.
+
+    The stitched mesh has the volume of one batch union of the same pieces, cut by the same trim plan.
+    """
     import shutil
 
     from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, write_mesh
-    from cqcell.pipeline import Stage, hub_layout_of, run
+    from cqcell.pipeline import Stage, _trim_plan, hub_layout_of, run
 
     block = cq.Workplane().box(30, 20, 12).faces(">Z").workplane().hole(3)
     stl = _stl(block, tmp_path / "block.stl")
-    res = run(stl, Config(cell_size=4, offset=2, stl_only=True), None, until=Stage.LATTICE, figures=False)
+    res = run(stl, Config(cell_size=4, offset=2, stl_only=True, trim=trim), None, until=Stage.LATTICE, figures=False)
     how = res.report["stl"]
     assert how["method"] == "stitched" and how["struts_merged_into_hubs"] > 0 and how["ok"], how
+    assert res.report["trim"]["on"] is (trim is None)  # a closed part is trimmed unless told not to be
     g = res.graph
-    ref = clean_mesh(lattice_manifold(g.nodes, g.struts, g.radii_ends, hub_layout_of(res).R, 24), 1.0)
+    layout = hub_layout_of(res)
+    plan = _trim_plan(res, layout)
+    ref = clean_mesh(lattice_manifold(g.nodes, g.struts, g.radii_ends, layout.R, 24, plan), 1.0)
     assert abs(check_mesh(res.stl_mesh).volume / ref.volume - 1) < 5e-3
     if shutil.which("admesh") is None:
         pytest.skip("admesh is not installed (Debian package admesh; .ci/run installs it)")
