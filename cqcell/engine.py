@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
@@ -174,14 +175,33 @@ class Engine:
             with contextlib.suppress(Exception):
                 client.close(timeout=10)
         if cluster is not None:
-            with contextlib.suppress(Exception):
+            try:
                 cluster.close(timeout=10)
+            except Exception:
+                _abandon(cluster)
 
     def __enter__(self) -> Engine:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _abandon(cluster) -> None:
+    """End the worker processes of a cluster whose close failed, and mark it closed.
+
+    A Ctrl-C while a worker is still starting leaves it in ``Status.init``,
+    which dask's close asserts against; dask's exit hook would then close the
+    cluster again and print that traceback.
+    """
+    from distributed.core import Status
+
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
+        if pid:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGTERM)
+    cluster.status = Status.closed
 
 
 class Batch:

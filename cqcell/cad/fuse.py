@@ -258,7 +258,9 @@ def fuse_lattice(
         possible: into a skin, which hides it (:func:`hidden_seam_frames`).
     trim : TrimPlan or None
         Cuts at the cells' envelope (``--trim``): its nodes are built as
-        hubs, each sphere and strut piece cut before the hub's boolean.
+        hubs, each sphere and strut piece cut before the hub's boolean. Where
+        that does not fuse, CadError is raised at once, without the
+        every-hub-by-boolean retry: the caller builds the lattice untrimmed.
     crossings : bool
         Also build face by face the nodes whose struts cross outside the
         sphere in pairs (:mod:`cqcell.cad.crossing`); False leaves them to
@@ -286,7 +288,9 @@ def fuse_lattice(
     try:
         return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim, partner)
     except CadError as exc:
-        if not frames:
+        if not frames or trim is not None:
+            # A trimmed lattice goes back to the caller, which builds it untrimmed: directly, as a rule, where
+            # every hub by boolean with its cuts took 13 minutes on a chamfered rod and still failed.
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
         return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams, trim)
