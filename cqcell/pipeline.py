@@ -520,10 +520,8 @@ def _trim_plan(res: Result, layout):
     c = res.cells
     layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
     with _timed(res.report, "trim"):
-        faces = res.surface_faces if res.surface_faces is not None else _element_faces(res.mesh)
-        plan = trim_plan(
-            c, g.nodes, g.struts, g.radii_ends, layout.R, layers, tuple(kinds), (faces, np.asarray(res.mesh.on_surface_edge, bool))
-        )
+        surface = (res.surface_faces, np.asarray(res.mesh.on_surface_edge, bool))
+        plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, tuple(kinds), surface)
     res.report["trim"] |= plan.stats | {"at": kinds}
     return plan
 

@@ -83,16 +83,18 @@ def test_envelope_of_one_hex_and_reflex_creases():
     v, feet = np.zeros(3), np.zeros((3, 3))
     # A convex corner (the inside of a box): faces on x = 0 and z = 0 sharing an edge; two cuts, each keeping its half-space.
     P = np.array([[0, 0, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [1, 0, 0], [1, 1, 0]], float)
-    convex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet[:2], np.array([[0, 1, 2, 3], [0, 4, 5, 1]]), P)
+    quads = np.array([[0, 1, 2, 3], [0, 4, 5, 1]])
+    convex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet[:2], quads, P[quads].mean(axis=1), P)
     assert sorted(len(c) for c in convex) == [1, 1]
     # A reflex crease (a bracket's inner corner seen from the layer): one cut keeping the union of both.
-    reflex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet[:2], np.array([[0, 1, 2, 3], [0, 4, 5, 1]]), -P)
+    reflex = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet[:2], quads, -P[quads].mean(axis=1), -P)
     assert [len(c) for c in reflex] == [2]
     # A hole's rim: walls x = 0 (y < 0) and y = 0 (x < 0) meet at a reflex edge round the hole x, y < 0; the top
     # face z = 0 next to the second wall passes behind the first wall's plane, but meets no wall at a reflex edge.
     P = np.array([[0, 0, 0], [0, -1, 0], [0, -1, -1], [0, 0, -1], [-1, 0, 0], [-1, 0, -1], [-1, 1, 0], [0, 1, 0]], float)
     normals = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])
-    rim = _node_planes(v, normals, feet, np.array([[0, 1, 2, 3], [0, 3, 5, 4], [0, 4, 6, 7]]), P)
+    quads = np.array([[0, 1, 2, 3], [0, 3, 5, 4], [0, 4, 6, 7]])
+    rim = _node_planes(v, normals, feet, quads, P[quads].mean(axis=1), P)
     assert sorted(len(c) for c in rim) == [1, 2]
     top = next(c for c in rim if len(c) == 1)
     np.testing.assert_allclose(top[0], [0, 0, -1, 0])  # the top face is a cut of its own: nothing stands above it

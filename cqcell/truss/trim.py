@@ -189,7 +189,9 @@ def _closest_on_faces(points: np.ndarray, corners: np.ndarray, q: np.ndarray, fa
     return best_p, best_d
 
 
-def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, faces: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+def _node_planes(
+    v: np.ndarray, normals: np.ndarray, feet: np.ndarray, faces: np.ndarray, centroids: np.ndarray, points: np.ndarray
+) -> list[np.ndarray]:
     """The cuts of one node from the envelope faces it reaches: merged planes, reflex creases joined into one cut.
 
     Parameters
@@ -199,6 +201,7 @@ def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, faces: np
         Each face's inward normal and its point closest to ``v``.
     faces : (j, 4) int
         The faces' corners into ``points``, -1 padded for triangles.
+    centroids : (j, 3) float
     points : (p, 3) float
 
     Notes
@@ -239,8 +242,7 @@ def _node_planes(v: np.ndarray, normals: np.ndarray, feet: np.ndarray, faces: np
             # Each face's direction away from the edge, against the other's normal: both point into the
             # other's kept side at a convex edge, out of it at a reflex one. Measured from the edge, not from
             # the planes' offsets, as a warped cell face's plane need not pass through its own edge.
-            into_a = points[list(corner_sets[a])].mean(axis=0) - mid
-            into_b = points[list(corner_sets[b])].mean(axis=0) - mid
+            into_a, into_b = centroids[a] - mid, centroids[b] - mid
             turn = planes[gb][0] @ into_a / np.linalg.norm(into_a) + planes[ga][0] @ into_b / np.linalg.norm(into_b)
             if turn < -1e-6:
                 pairs.append((ga, gb))
@@ -311,7 +313,7 @@ def trim_plan(
     R: np.ndarray,
     layers: int,
     kinds: tuple[str, ...] = ("surface", "outer", "side"),
-    surface: tuple[np.ndarray, np.ndarray] | None = None,
+    surface: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 4), np.int64), np.zeros(0, bool)),
 ) -> TrimPlan:
     """The cuts that keep the lattice inside its cells' envelope.
 
@@ -326,14 +328,10 @@ def trim_plan(
     layers : int
     kinds : tuple of str
         Envelope faces to trim at (a skin's side is left out: there the nodes overlap the skin).
-    surface : ((s, 4) int, (n,) bool) or None
-        The surface mesh's faces and its open-edge vertices (:func:`layer_envelope`);
-        None: every face of the cells that no other cell shares.
+    surface : ((s, 4) int, (n,) bool)
+        The surface mesh's faces, left-out cells' included, and its open-edge vertices (:func:`layer_envelope`).
     """
-    if surface is None:
-        corners, inward = envelope_faces(cells.points, cells.hexes, cells.wedges, kinds, cells.hex_layer, cells.wedge_layer, layers)
-    else:
-        corners, inward = layer_envelope(cells, kinds, layers, *surface)
+    corners, inward = layer_envelope(cells, kinds, layers, *surface)
     n, m = len(nodes), len(struts)
     node_cuts: list = [[] for _ in range(n)]
     strut_cuts: list = [[] for _ in range(m)]
@@ -365,7 +363,7 @@ def trim_plan(
     for b0, b1 in zip(bounds[:-1], bounds[1:]):
         v = int(qi[b0])
         f = fi[b0:b1]
-        node_cuts[v] = _node_planes(nodes[v], inward[f], feet[b0:b1], corners[f], pts)
+        node_cuts[v] = _node_planes(nodes[v], inward[f], feet[b0:b1], corners[f], centroid[f], pts)
     # Struts: one axis plane for those in the envelope, then the ends' other planes where they cross.
     u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / length[:, None]
     for k in np.flatnonzero([bool(node_cuts[a] or node_cuts[b]) for a, b in struts]).tolist():
