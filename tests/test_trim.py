@@ -100,6 +100,24 @@ def test_envelope_of_one_hex_and_reflex_creases():
     np.testing.assert_allclose(top[0], [0, 0, -1, 0])  # the top face is a cut of its own: nothing stands above it
 
 
+def test_trimmed_piece_keeps_exactly_its_kept_side():
+    from cqcell.cad.solids import strut_solid, trimmed, volume
+
+    # A strut of radius 0.1 from x = 0 to 1, centre 2.5 deep in the removed side of the plane z = 2.5 (twice its size):
+    # every bit of it goes, however far its centre lies from the plane.
+    p0, p1, r = np.array([0.0, 0, 0]), np.array([1.0, 0, 0]), 0.1
+    size = 1 + 2 * r
+    piece = strut_solid(p0, p1, r, r)
+    assert volume(trimmed(piece, [np.array([[0, 0, 1.0, 2.5]])], 0.5 * (p0 + p1), size)) < 1e-9
+    # Its centre 2.5 inside the kept side z >= -2.5: the whole strut stays.
+    whole = np.pi * r**2
+    assert abs(volume(trimmed(piece, [np.array([[0, 0, 1.0, -2.5]])], 0.5 * (p0 + p1), size)) - whole) < 1e-6 * whole
+    # A reflex cut (union of z >= 2.5 and y >= 2.5) removes it all too, and one through its axis halves it.
+    reflex = np.array([[0, 0, 1.0, 2.5], [0, 1.0, 0, 2.5]])
+    assert volume(trimmed(piece, [reflex], 0.5 * (p0 + p1), size)) < 1e-9
+    assert abs(volume(trimmed(piece, [np.array([[0, 0, 1.0, 0.0]])], 0.5 * (p0 + p1), size)) - whole / 2) < 1e-6 * whole
+
+
 @pytest.mark.slow
 def test_bolt_hole_plate_is_trimmed_inside_its_faces(tmp_path, capsys):
     """The bolt-hole plate of the real-parts corpus, a closed part: trimmed, stitched, inside its faces.

@@ -62,9 +62,13 @@ def _half_space(n: np.ndarray, c: float, centre: np.ndarray, size: float) -> Top
     x = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
     x /= np.linalg.norm(x)
     y = np.cross(n, x)
-    foot = np.asarray(centre, float) - (n @ centre - c) * n
+    above = float(n @ centre - c)
+    foot = np.asarray(centre, float) - above * n
     corner = foot - size * x - size * y
-    return BRepPrimAPI_MakeBox(gp_Ax2(gp_Pnt(*corner), gp_Dir(*n), gp_Dir(*x)), 2 * size, 2 * size, 2 * size).Shape()
+    # Deep enough to hold the shape wherever its centre lies on the kept side: a box 2 size deep from the
+    # plane missed the far end of a strut whose centre stood 0.75 into it (size 0.4), leaving a loose sliver.
+    depth = max(above, 0.0) + size
+    return BRepPrimAPI_MakeBox(gp_Ax2(gp_Pnt(*corner), gp_Dir(*n), gp_Dir(*x)), 2 * size, 2 * size, depth).Shape()
 
 
 def trimmed(shape: TopoDS_Shape, cuts: list[np.ndarray], centre: np.ndarray, size: float) -> TopoDS_Shape:
