@@ -118,6 +118,39 @@ def test_trimmed_piece_keeps_exactly_its_kept_side():
     assert abs(volume(trimmed(piece, [np.array([[0, 0, 1.0, 0.0]])], 0.5 * (p0 + p1), size)) - whole / 2) < 1e-6 * whole
 
 
+def test_trimmed_hub_whose_cut_parts_a_strut_from_its_node():
+    from OCP.TopAbs import TopAbs_SOLID
+
+    from cqcell.cad.fuse import build_hub
+    from cqcell.cad.solids import count, is_valid, volume
+    from cqcell.errors import CadError
+
+    # A sphere at the origin with two half-struts along x. A plane from the far end of the first runs just
+    # above its axis: 0.10 above it at the middle disc (x = 1), 0.16 at the sphere (x = 0.24), with radius 0.14.
+    # What is left of that half-strut is a wedge that thins out before the sphere: a solid of its own, held
+    # by its middle disc, which the strut's other half shares.
+    r = 0.14
+
+    def plane(n, p):
+        n = np.asarray(n, float) / np.linalg.norm(n)
+        return np.r_[n, n @ p][None]
+
+    cut = plane([0.06 / 0.76, 0, 1.0], [1.0, 0, 0.10])
+    sphere = (np.zeros(3), 0.3, None, [])
+    wedge = (np.array([1.0, 0, 0]), np.array([0.24, 0, 0]), r, r, [cut])
+    other = (np.array([-1.0, 0, 0]), np.array([-0.24, 0, 0]), r, r)
+    hub = build_hub([sphere], [wedge, other], 1e-6)
+    assert count(hub, TopAbs_SOLID) == 2 and is_valid(hub)
+    alone = build_hub([sphere], [other], 1e-6)
+    assert volume(hub) > volume(alone) + 1e-4
+    # A crumb that touches no middle disc is not a hub: a strut inside the hub, from node to node, of which two
+    # planes keep only a ridge in the middle (z >= 0.1 + 0.2 |x - 0.8|), clear of both spheres.
+    cuts = [plane([-0.2, 0, 1.0], [0.8, 0, 0.1]), plane([0.2, 0, 1.0], [0.8, 0, 0.1])]
+    crumb = (np.zeros(3), np.array([1.6, 0, 0]), r, r, cuts)
+    with pytest.raises(CadError):
+        build_hub([sphere, (np.array([1.6, 0, 0]), 0.3, None, [])], [crumb], 1e-6)
+
+
 @pytest.mark.slow
 def test_bolt_hole_plate_is_trimmed_inside_its_faces(tmp_path, capsys):
     """The bolt-hole plate of the real-parts corpus, a closed part: trimmed, stitched, inside its faces.

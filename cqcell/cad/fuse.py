@@ -50,7 +50,9 @@ from .solids import (
     seam_clearance,
     sphere_frame,
     strut_solid,
+    subshapes,
     trimmed,
+    vertex_points,
     volume,
     without_cavities,
 )
@@ -111,6 +113,56 @@ def _one_valid_solid(shape: TopoDS_Shape) -> bool:
     return count(shape, TopAbs_SOLID) == 1 and is_valid(shape)
 
 
+def _sound_hub(shape: TopoDS_Shape, discs: list | None) -> bool:
+    """One valid solid; or, for a trimmed hub (``discs`` given), valid solids that each hold part of a middle disc.
+
+    A cut can part a strut from its node: a plane at the strut's far end that
+    its axis runs just outside leaves a wedge that thins out before the
+    sphere. That wedge is still joined to the lattice, through the middle
+    disc it shares with the strut's other half, and the whole lattice's count
+    of solids checks that later. A crumb that touches no disc fails here.
+
+    Parameters
+    ----------
+    discs : list of ((3,), (3,), float) or None
+        Each middle disc's centre, unit axis and radius.
+    """
+    solids = subshapes(shape, TopAbs_SOLID)
+    if len(solids) == 1 or (discs and len(solids) > 1):
+        return is_valid(shape) and (len(solids) == 1 or all(_touches_disc(s, discs) for s in solids))
+    return False
+
+
+def _touches_disc(solid: TopoDS_Shape, discs: list) -> bool:
+    """Whether a vertex of ``solid`` lies on one of ``discs`` (a cut disc's rim meets its cut line in vertices)."""
+    x = vertex_points(solid)
+    for m, u, r in discs:
+        d = x - m
+        along = d @ u
+        tol = 1e-6 * max(r, 1e-12)
+        if np.any((np.abs(along) <= tol) & (np.linalg.norm(d - along[:, None] * u, axis=1) <= r * (1 + 1e-6))):
+            return True
+    return False
+
+
+def _middle_discs(spheres, stubs) -> list | None:
+    """Centre, unit axis and radius of each half-strut's middle disc, for a hub with cuts (None without).
+
+    The half-struts are those that start away from every sphere centre of the hub.
+    """
+    if not any(len(sp) > 3 and sp[3] for sp in spheres) and not any(len(st) > 4 and st[4] for st in stubs):
+        return None
+    centres = np.array([sp[0] for sp in spheres]).reshape(-1, 3)
+    out = []
+    for st in stubs:
+        m, e, rm = st[0], st[1], st[2]
+        if len(centres) and np.min(np.linalg.norm(centres - m, axis=1)) <= 1e-9 * max(rm, 1e-12):
+            continue  # a strut inside the hub: it starts at a node
+        u = (e - m) / np.linalg.norm(e - m)
+        out.append((np.asarray(m, float), u, float(rm)))
+    return out
+
+
 def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     """Spheres and half-struts of a hub.
 
@@ -158,11 +210,13 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     return parts
 
 
-def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float) -> TopoDS_Shape | None:
-    """One valid solid from ``parts``, in one fuse or else one part at a time; None when neither gives it."""
+def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = None) -> TopoDS_Shape | None:
+    """A sound hub (:func:`_sound_hub`) from ``parts``, in one fuse or else one part at a time; None when neither gives it."""
     hub = _try_fuse(parts, fuzzy)
-    if hub is not None and _one_valid_solid(hub):
+    if hub is not None and _sound_hub(hub, discs):
         return hub
+    if discs:
+        return None  # pieces a cut parted do not join one at a time either
     hub = parts[0]
     for p in parts[1:]:
         hub = _try_fuse([hub, p], fuzzy)
@@ -183,12 +237,13 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     then each so that a pole lies inside a strut hole (up to three ways).
     """
     fallback = None
+    discs = _middle_discs(spheres, stubs)
     for alternative in (-1, -2, 0, 1, 2) if spheres else (-1,):
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
             continue
         for fz in (0.0, fuzzy):
-            hub = _fused_hub(parts, fz)
+            hub = _fused_hub(parts, fz, discs)
             if hub is None:
                 continue
             if not seam_broken(hub) or reads_back(hub):

@@ -8,7 +8,7 @@ primitive makers: one call per solid, no Workplane overhead.
 from __future__ import annotations
 
 import numpy as np
-from OCP.BRep import BRep_Builder
+from OCP.BRep import BRep_Builder, BRep_Tool
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Common, BRepAlgoAPI_Cut
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid
 from OCP.BRepCheck import BRepCheck_Analyzer
@@ -17,7 +17,7 @@ from OCP.BRepGProp import BRepGProp
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
 from OCP.GProp import GProp_GProps
-from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
+from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID, TopAbs_VERTEX
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
 
@@ -216,6 +216,13 @@ def subshapes(shape: TopoDS_Shape, kind) -> list[TopoDS_Shape]:
         out.append(cast(exp.Current()))
         exp.Next()
     return out
+
+
+def vertex_points(shape: TopoDS_Shape) -> np.ndarray:
+    """(k, 3) float: the points of the shape's vertices (each once per use in a face's edges)."""
+    return np.array(
+        [(p.X(), p.Y(), p.Z()) for p in (BRep_Tool.Pnt_s(TopoDS.Vertex_s(v)) for v in subshapes(shape, TopAbs_VERTEX))]
+    ).reshape(-1, 3)
 
 
 def count(shape: TopoDS_Shape, kind) -> int:
