@@ -143,7 +143,7 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="cut node spheres and strut ends back to the layer (surface, outer offset, open edges) so that nothing "
-        "stands out of it (default off)",
+        "stands out of it (default: on for closed parts and with skins, off on open surfaces)",
     )
     out.add_argument(
         "--3mf-beams",

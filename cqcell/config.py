@@ -145,9 +145,9 @@ class Config:
         surface side, the outer offset and the open edges), so that the
         lattice stays inside its layer; each cut is a half-space on one
         sphere or strut piece. With skins, only the sides they leave open
-        are cut (there the nodes sit inside a skin). None (default): off.
-        Where the cut lattice fails its checks, the run warns and builds it
-        untrimmed.
+        are cut (there the nodes sit inside a skin). None (default): on for
+        closed parts and with skins, off on open surfaces. Where the cut
+        lattice fails its checks, the run warns and builds it untrimmed.
     beams_3mf : bool
         Also write ``lattice_beams.3mf``: nodes, beams and radii in the 3MF
         Beam Lattice extension, for lattice-native tools (nTop, Netfabb).

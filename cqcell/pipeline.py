@@ -504,9 +504,10 @@ def _trim_plan(res: Result, layout):
     """The cuts of ``--trim`` (None when it is off), and their counts in the report."""
     cfg, g = res.config, res.graph
     skins = res.skins if res.skins is not None and res.skins.any else None
-    # Off unless asked for. The mesh holds trimmed on the corpus's bolt-hole plate, but on its chamfered rod a
-    # trimmed B-rep hub does not fuse, and the attempt took the run from about a minute to seven (see the README).
-    on = bool(cfg.trim)
+    # By default on for closed parts and with skins, where a sphere standing out would be a bump on the part's face
+    # or would poke through a skin's open side; off on open surfaces, whose lattice users often cut or fuse themselves.
+    closed = res.prepared is not None and bool(res.prepared.bodies) and all(b.closed for b in res.prepared.bodies)
+    on = bool(cfg.trim) if cfg.trim is not None else (closed or skins is not None)
     res.report["trim"] = {"on": on, "default": cfg.trim is None}
     if not on:
         return None

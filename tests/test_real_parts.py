@@ -214,7 +214,7 @@ def test_two_solids_in_a_step_give_two_valid_solids(tmp_path):
         assert max(bb.xlen, bb.ylen, bb.zlen) <= 8 + 2 * 3 * 0.2
 
 
-@pytest.mark.parametrize("trim", [None, True], ids=["untrimmed", "trimmed"])
+@pytest.mark.parametrize("trim", [False, None], ids=["untrimmed", "trimmed by default"])
 def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path, trim):
     """Short struts in thinned cells overlap their neighbours' cut rings: those hubs merge, and nothing falls back.
 
@@ -230,7 +230,7 @@ def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tm
     res = run(stl, Config(cell_size=4, offset=2, stl_only=True, trim=trim), None, until=Stage.LATTICE, figures=False)
     how = res.report["stl"]
     assert how["method"] == "stitched" and how["struts_merged_into_hubs"] > 0 and how["ok"], how
-    assert res.report["trim"]["on"] is bool(trim)
+    assert res.report["trim"]["on"] is (trim is None)  # a closed part is trimmed unless told not to be
     g = res.graph
     layout = hub_layout_of(res)
     plan = _trim_plan(res, layout)

@@ -152,8 +152,8 @@ def test_trimmed_hub_whose_cut_parts_a_strut_from_its_node():
 
 
 @pytest.mark.slow
-def test_bolt_hole_plate_is_trimmed_inside_its_faces(tmp_path, capsys):
-    """The bolt-hole plate of the real-parts corpus, a closed part: trimmed, stitched, inside its faces.
+def test_bolt_hole_plate_is_trimmed_by_default(tmp_path, capsys):
+    """The bolt-hole plate of the real-parts corpus, a closed part: trimmed without asking, stitched, inside its faces.
 
     Its corners are left out (the layers from three faces squeeze them), so the cut there must come from the
     surface itself, not from cells that are no longer there; the rims of its holes meet the top at convex edges.
@@ -171,11 +171,11 @@ def test_bolt_hole_plate_is_trimmed_inside_its_faces(tmp_path, capsys):
     stl = tmp_path / "plate.stl"
     cq.exporters.export(p, str(stl), tolerance=0.05, angularTolerance=0.2)
     out = tmp_path / "o"
-    assert main(["run", str(stl), "--cell-size", "5", "--offset", "2.5", "--stl-only", "--trim", "--out", str(out)]) == 0
+    assert main(["run", str(stl), "--cell-size", "5", "--offset", "2.5", "--stl-only", "--out", str(out)]) == 0
     err = capsys.readouterr().err
     assert "untrimmed" not in err and "not used" not in err
     rep = json.loads((out / "report.json").read_text(encoding="utf-8"))
-    assert rep["trim"]["on"] and rep["stl"]["ok"] and rep["stl"]["method"] == "stitched"
+    assert rep["trim"]["on"] and rep["trim"]["default"] and rep["stl"]["ok"] and rep["stl"]["method"] == "stitched"
     v = trimesh.load(out / "lattice.stl").vertices
     assert np.all(np.abs(v) <= np.array([40.0, 30.0, 3.0]) + 1e-4)  # no bump on the top, the bottom or the sides
     np.testing.assert_allclose(np.abs(v).max(axis=0), [40.0, 30.0, 3.0], atol=1e-4)  # and the lattice reaches them
@@ -185,9 +185,9 @@ def test_panel_with_a_skin_is_trimmed_at_its_edges_and_outer_side_only():
     from cqcell.shapes import half_cylinder
 
     kw = dict(cell_size=0.4, offset=0.3, cell="bcc", strut_diameter=0.05, skin=0.05, stl_only=True)
-    loose = cqcell.lattice(half_cylinder(radius=1, height=0.8), **kw).stl_mesh.bounds
-    lat = cqcell.lattice(half_cylinder(radius=1, height=0.8), trim=True, **kw)
-    assert lat.report["trim"]["at"] == ["side", "outer"] and lat.report["stl"]["ok"]
+    loose = cqcell.lattice(half_cylinder(radius=1, height=0.8), trim=False, **kw).stl_mesh.bounds
+    lat = cqcell.lattice(half_cylinder(radius=1, height=0.8), **kw)  # with a skin, trimmed by default
+    assert lat.report["trim"]["at"] == ["side", "outer"] and lat.report["trim"]["default"] and lat.report["stl"]["ok"]
     b = lat.stl_mesh.bounds
     # The half cylinder runs 0 <= y <= 0.8 with its edges on z = 0; the layer reaches radius 1.3.
     assert loose[0, 1] < -0.03 and loose[1, 1] > 0.83  # untrimmed, edge spheres stand out past the ends
