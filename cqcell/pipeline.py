@@ -522,7 +522,7 @@ def _trim_plan(res: Result, layout):
     layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
     with _timed(res.report, "trim"):
         surface = (res.surface_faces, np.asarray(res.mesh.on_surface_edge, bool))
-        plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, tuple(kinds), surface)
+        plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, surface, tuple(kinds))
     res.report["trim"] |= plan.stats | {"at": kinds}
     return plan
 

@@ -109,10 +109,6 @@ def _try_fuse(shapes: list[TopoDS_Shape], fuzzy: float, glue=None) -> TopoDS_Sha
         return None
 
 
-def _one_valid_solid(shape: TopoDS_Shape) -> bool:
-    return count(shape, TopAbs_SOLID) == 1 and is_valid(shape)
-
-
 def _sound_hub(shape: TopoDS_Shape, discs: list | None) -> bool:
     """One valid solid; or, for a trimmed hub (``discs`` given), valid solids that each hold part of a middle disc.
 
@@ -128,9 +124,9 @@ def _sound_hub(shape: TopoDS_Shape, discs: list | None) -> bool:
         Each middle disc's centre, unit axis and radius.
     """
     solids = subshapes(shape, TopAbs_SOLID)
-    if len(solids) == 1 or (discs and len(solids) > 1):
-        return is_valid(shape) and (len(solids) == 1 or all(_touches_disc(s, discs) for s in solids))
-    return False
+    if len(solids) != 1 and not (discs and solids and all(_touches_disc(s, discs) for s in solids)):
+        return False
+    return is_valid(shape)
 
 
 def _touches_disc(solid: TopoDS_Shape, discs: list) -> bool:
@@ -220,7 +216,7 @@ def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = Non
     hub = parts[0]
     for p in parts[1:]:
         hub = _try_fuse([hub, p], fuzzy)
-        if hub is None or not _one_valid_solid(hub):
+        if hub is None or not _sound_hub(hub, None):
             return None
     return hub
 

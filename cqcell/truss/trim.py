@@ -312,8 +312,8 @@ def trim_plan(
     radii_ends: np.ndarray,
     R: np.ndarray,
     layers: int,
+    surface: tuple[np.ndarray, np.ndarray],
     kinds: tuple[str, ...] = ("surface", "outer", "side"),
-    surface: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 4), np.int64), np.zeros(0, bool)),
 ) -> TrimPlan:
     """The cuts that keep the lattice inside its cells' envelope.
 
@@ -326,10 +326,10 @@ def trim_plan(
     R : (n,) float
         Sphere radius per node (zeros without spheres).
     layers : int
-    kinds : tuple of str
-        Envelope faces to trim at (a skin's side is left out: there the nodes overlap the skin).
     surface : ((s, 4) int, (n,) bool)
         The surface mesh's faces, left-out cells' included, and its open-edge vertices (:func:`layer_envelope`).
+    kinds : tuple of str
+        Envelope faces to trim at (a skin's side is left out: there the nodes overlap the skin).
     """
     corners, inward = layer_envelope(cells, kinds, layers, *surface)
     n, m = len(nodes), len(struts)
