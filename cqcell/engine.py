@@ -112,15 +112,25 @@ class Engine:
                 ) from None
         # Dask's default worker environment (a low malloc trim threshold, one OpenMP thread) made manifold3d's
         # unions 30 % slower in a worker than here (measured on 1,716 hubs); our tasks are short and allocation-heavy.
-        with _main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
-            self._cluster = LocalCluster(
-                n_workers=self.size,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0",  # any free port: two runs at once must not clash
-                silence_logs=logging.ERROR,
-                preload=list(_PRELOAD),
-            )
+        from distributed.deploy.spec import SpecCluster
+
+        before = set(SpecCluster._instances)
+        try:
+            with _main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
+                self._cluster = LocalCluster(
+                    n_workers=self.size,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",  # any free port: two runs at once must not clash
+                    silence_logs=logging.ERROR,
+                    preload=list(_PRELOAD),
+                )
+        except BaseException:
+            # Interrupted while the workers start (a Ctrl-C on a loaded machine): the half-made cluster is only in
+            # dask's registry, whose exit hook would close it again and print its Status.init traceback.
+            for cluster in set(SpecCluster._instances) - before:
+                _abandon(cluster)
+            raise
         client = Client(self._cluster, set_as_default=False)
         log.info("started a local dask cluster of %d worker(s); dashboard %s", self.size, client.dashboard_link)
         return client
