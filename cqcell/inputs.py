@@ -39,6 +39,8 @@ class Prepared:
     repairs : RepairReport
     skipped : int
         Bodies left out by ``bodies`` (``largest`` or an index list).
+    deflection : float or None
+        A B-rep input's tessellation deflection (:class:`MeshInput`), else None.
     """
 
     surface: Surface
@@ -46,6 +48,7 @@ class Prepared:
     body_of_face: np.ndarray
     repairs: RepairReport
     skipped: int = 0
+    deflection: float | None = None
 
 
 def _tolerance(extent: float, cfg: Config) -> float:
@@ -147,4 +150,4 @@ def prepare(surface_input, cfg: Config) -> Prepared:
     surface = Surface(np.concatenate(vertices), np.concatenate(faces))
     for b in chosen:
         log.info("body %d: %s", b.index, b.rule)
-    return Prepared(surface, chosen, np.concatenate(owner), repairs, len(bodies) - len(chosen))
+    return Prepared(surface, chosen, np.concatenate(owner), repairs, len(bodies) - len(chosen), inp.deflection)

@@ -3,7 +3,8 @@
 :mod:`cqcell.skin` gives the slabs and node positions as arrays; here they
 join a run. The printable mesh is the manifold3d union of the lattice mesh
 with the slab meshes, less the drain holes. The B-rep is the fused lattice
-with the slab solids (:mod:`cqcell.cad.skin`), built the same way.
+with the slab solids (:mod:`cqcell.cad.skin`), built the same way. A closed
+B-rep part keeps its own CAD faces as the skin's outer face.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import trimesh
 from .config import Config, Core, NodeMode
 from .errors import InputError
 from .skin import Refined, SkinPlan, drain_points, plan, refine, skin_frames, skin_struts, slab_mesh, without_pinches
+from .surface.distance import closest_points
 from .truss.graph import LatticeGraph
 from .truss.hubs import hub_layout
 
@@ -217,19 +219,21 @@ class Skinned:
     length: float
     free: float
     skin_faces: int | None = None
+    breps: list | None = None  # the part's CAD solids, when the skin's outer face is theirs
+    outer_faces: str = "faceted"  # "cad" with ``breps``; otherwise why not, for the report
 
     def brep(self, fused):
         """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
         import dataclasses
 
-        from .cad.skin import drill, face_count, faceted_solid, lightened, readable, with_skins
+        from .cad.skin import drill, exact_part, face_count, faceted_solid, lightened, readable, with_skins
         from .cad.solids import volume
 
         solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
         if self.part is None:
             shape = with_skins(fused.shape, solids, self.bodies)
         else:
-            part = faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
+            part = exact_part(self.breps) if self.breps else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
             drills = [drill(q, self.diameter, self.length) for q in self.holes]
             shape = lightened(part, solids[0], solids[1:], fused.shape, drills, self.bodies)
             solids.append(part)
@@ -243,10 +247,16 @@ class Skinned:
 
         return clean_mesh(skinned_mesh(lattice, self, segments), length)
 
+    def part_volume(self) -> float:
+        """The closed part's volume: its CAD solids' where the skin keeps their faces, else its mesh's."""
+        if self.breps:
+            return sum(float(b.Volume()) for b in self.breps)
+        return float(self.part.volume)
+
     def skin_volume(self) -> float:
         if self.part is None:
             return sum(float(s.mesh.volume) for s in self.slabs)
-        return float(self.part.volume) - sum(float(s.mesh.volume) for s in self.slabs)
+        return self.part_volume() - sum(float(s.mesh.volume) for s in self.slabs)
 
     def report(self, lattice_volume: float, total: float, material: str, units: str) -> dict:
         """Volumes, mass and, on a closed part, the weight saved against the solid part."""
@@ -263,9 +273,10 @@ class Skinned:
             "mass_g": mass_g(total, material, units),
             "drain_holes": [[float(c) for c in q] for q in self.holes],
             "skin_faces": self.skin_faces,
+            "outer_faces": self.outer_faces,
         }
         if self.part is not None:
-            part = float(self.part.volume)
+            part = self.part_volume()
             out["part_volume"] = part
             out["weight_saved"] = 1.0 - total / part
         return out
@@ -295,4 +306,26 @@ def prepare(res) -> Skinned:
             cfg.drain_count,
         )
     length = drill_length(res, holes) if len(holes) else 0.0
-    return Skinned(p, parts, _part(res), holes, bodies, float(cfg.drain_holes or 0.0), length, float(parts[0].mesh.volume))
+    breps, outer = _cad_part(res, parts)
+    return Skinned(
+        p, parts, _part(res), holes, bodies, float(cfg.drain_holes or 0.0), length, float(parts[0].mesh.volume), None, breps, outer
+    )
+
+
+def _cad_part(res, hollows: list[Slab]) -> tuple[list | None, str]:
+    """The chosen bodies' CAD solids, for the skin's outer face, and ``"cad"``; or None and why the skin stays faceted.
+
+    The hollows are built from the tessellation, so the CAD faces bound them
+    only where they lie clear inside: each of their vertices at least twice
+    the tessellation's deflection (every triangle's distance from its face)
+    deep in the tessellated part.
+    """
+    prep = res.prepared
+    if prep is None or prep.deflection is None:
+        return None, "faceted: the input is a mesh"
+    if any(b.brep is None for b in prep.bodies):
+        return None, "faceted: a body is not the whole of one closed CAD solid"
+    depth = min(float(closest_points(res.surface, np.asarray(h.mesh.vertices))[0].min()) for h in hollows)
+    if depth < 2 * prep.deflection:
+        return None, f"faceted: the lattice's space comes within {depth:.3g} of the tessellated part (deflection {prep.deflection:.3g})"
+    return [b.brep for b in prep.bodies], "cad"

@@ -204,6 +204,35 @@ def test_lightened_box_cavity_and_skin(lightened):
     assert np.all(_winding(mesh, pts_out) < 0.5)
 
 
+def test_lightened_step_part_keeps_its_cad_faces(lightened):
+    # The box's fillets are quarter cylinders and its corners eighth spheres of radius 5: on a STEP input they stay
+    # those faces in the lightened part's STEP file, with their exact areas, instead of facets of the tessellation.
+    import cadquery as cq
+
+    res, part = lightened
+    assert res.report["skins"]["outer_faces"] == "cad"
+    assert res.report["skins"]["part_volume"] == pytest.approx(part, rel=1e-9)
+    shape = cq.importers.importStep(str(res.files["lattice.step"]))
+    cylinders = [f for f in shape.faces("%CYLINDER").vals() if abs(f._geomAdaptor().Cylinder().Radius() - 5) < 1e-9]
+    spheres = [f for f in shape.faces("%SPHERE").vals() if abs(f._geomAdaptor().Sphere().Radius() - 5) < 1e-9]
+    edges = 4 * (30 + 20 + 10)  # the straight length of the box's twelve rounded edges
+    assert sum(f.Area() for f in cylinders) == pytest.approx(0.5 * np.pi * 5 * edges, rel=1e-7)
+    assert sum(f.Area() for f in spheres) == pytest.approx(4 * np.pi * 25, rel=1e-7)
+    top = [f for f in shape.faces("%PLANE").vals() if abs(f.Center().z - 10) < 1e-9]
+    assert sum(f.Area() for f in top) == pytest.approx(30 * 20, rel=1e-9)  # the flat top within its fillets
+
+
+def test_a_lightened_mesh_part_has_a_faceted_skin(tmp_path):
+    import cadquery as cq
+
+    box = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    stl = tmp_path / "b.stl"
+    cq.exporters.export(box, str(stl), tolerance=0.05)
+    cfg = Config(cell_size=8, offset=4, skin=T, strut_diameter=0.6, stl_only=True)
+    res = run(str(stl), cfg, None, figures=False)
+    assert res.report["skins"]["outer_faces"] == "faceted: the input is a mesh"
+
+
 def test_hollow_core_warns_without_drain_holes(tmp_path, caplog):
     import cadquery as cq
 

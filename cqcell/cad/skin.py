@@ -1,5 +1,9 @@
 """Skins as B-rep: faceted slabs with coplanar facets merged, fused to the lattice, drilled.
 
+A closed CAD part keeps its own faces: :func:`exact_part` gives its solids
+to :func:`lightened` in place of the faceted part, so its planes, cylinders
+and fillets stay analytic in the STEP file.
+
 A slab mesh becomes a solid of planar faces, one per coplanar region, so a
 flat panel's skin has six faces and not one per triangle. The lattice already is one valid solid, and only its
 skin-side nodes and strut ends overlap a skin, so one boolean of the
@@ -107,6 +111,15 @@ def _planar_face(normal, point, loops, edge):
     if not mf.IsDone():
         raise CadError("a skin face could not be built")
     return mf.Face()
+
+
+def exact_part(solids: list) -> TopoDS_Shape:
+    """The part's CAD solids (``cq.Solid`` or ``TopoDS_Solid``) as one compound, for :func:`lightened`."""
+    shapes = [getattr(s, "wrapped", s) for s in solids]
+    bad = [s for s in shapes if not is_valid(s)]
+    if bad:
+        raise CadError(f"{len(bad)} of the part's CAD solids are not valid B-rep")
+    return compound(shapes)
 
 
 def face_count(shape: TopoDS_Shape) -> int:

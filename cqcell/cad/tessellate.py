@@ -114,4 +114,4 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
     if not tris:
         raise InputError("the part's faces gave no triangles; check the file's units and that it holds surfaces")
     selected = np.array([any(f.isSame(c) for c in chosen) for f in faces]) if selector else None
-    return MeshInput(np.concatenate(tris), np.concatenate(face_ids), np.concatenate(body_ids), "brep", faces, selected)
+    return MeshInput(np.concatenate(tris), np.concatenate(face_ids), np.concatenate(body_ids), "brep", faces, selected, bodies, tolerance)

@@ -43,6 +43,9 @@ class Body:
         CAD face of each triangle (B-rep input).
     volume : float
         Enclosed volume of a closed body (0 for an open one).
+    brep : object or None
+        The CAD solid (``cq.Solid``) the body was tessellated from, when the
+        body is all of that closed solid: a lightened part keeps its faces.
     """
 
     index: int
@@ -51,6 +54,7 @@ class Body:
     rule: str
     face_ids: np.ndarray | None = None
     volume: float = 0.0
+    brep: object | None = None
 
 
 def _components(faces: np.ndarray) -> np.ndarray:
@@ -108,7 +112,7 @@ def split_bodies(
     tris = np.asarray(inp.triangles, dtype=np.float64)
     groups = np.zeros(len(tris), np.int64) if inp.body_ids is None else np.asarray(inp.body_ids)
     report = RepairReport()
-    pieces = []  # (vertices, faces, face_ids or None)
+    pieces = []  # (vertices, faces, face_ids or None, CAD solid or None)
     for g in np.unique(groups):
         sel = np.flatnonzero(groups == g)
         vertices, faces, _ = weld(tris[sel], weld_tolerance)
@@ -122,18 +126,22 @@ def split_bodies(
                 "export the surface with shared vertices (or raise --weld-tolerance if its corners nearly meet)"
             )
         label = _components(faces)
+        solid = _solid(inp, int(g)) if label.max() == 0 else None
         for c in range(label.max() + 1):
             keep = label == c
-            pieces.append((vertices, faces[keep], None if fids is None else fids[keep]))
+            pieces.append((vertices, faces[keep], None if fids is None else fids[keep], solid))
     bodies, dropped, dropped_tris, largest = [], 0, 0, 0.0
-    for vertices, faces, fids in pieces:
+    for vertices, faces, fids, solid in pieces:
         _, areas = face_normals(vertices, faces)
         largest = max(largest, float(areas.sum()))
         if areas.sum() < min_area:
             dropped += 1
             dropped_tris += len(faces)
             continue
-        bodies.extend(_oriented(vertices, faces, fids, side, flip, select))
+        found = _oriented(vertices, faces, fids, side, flip, select)
+        if solid is not None and select is None and len(found) == 1 and found[0].closed:
+            found[0].brep = solid
+        bodies.extend(found)
     report = report.plus(dropped_fragments=dropped, dropped_triangles=dropped_tris)
     if not bodies:
         if select is not None and largest >= min_area:
@@ -146,6 +154,15 @@ def split_bodies(
     for k, b in enumerate(bodies):
         b.index = k
     return bodies, report
+
+
+def _solid(inp: MeshInput, g: int):
+    """The CAD solid of body id ``g`` of a B-rep input, or None (a shell, a mesh input)."""
+    shapes = inp.solids
+    if shapes is None or not 0 <= g < len(shapes):
+        return None
+    shape = shapes[g]
+    return shape if getattr(shape, "ShapeType", lambda: "")() == "Solid" else None
 
 
 def _no_shared_edges(faces: np.ndarray) -> bool:

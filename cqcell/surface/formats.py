@@ -42,6 +42,10 @@ class MeshInput:
         The CAD faces themselves (``cq.Face``) of a B-rep input, indexed by ``face_ids``.
     selected : (k,) bool or None
         Which CAD faces a ``--faces`` selector chose (B-rep inputs), else None.
+    solids : list or None
+        The CAD shape of each body id (``cq.Solid`` or shell) of a B-rep input, else None.
+    deflection : float or None
+        The tessellation's linear deflection: every triangle lies within it of its CAD face.
     """
 
     triangles: np.ndarray
@@ -50,6 +54,8 @@ class MeshInput:
     source: str = "mesh"
     faces: list | None = None
     selected: np.ndarray | None = None
+    solids: list | None = None
+    deflection: float | None = None
 
 
 def _check_path(path: Path) -> None:
