@@ -115,12 +115,14 @@ def panel_slabs(res, p: SkinPlan) -> tuple[list[Slab], float]:
     return slabs, float(_slab(res, refined, "free", p.outer, p.height - p.inner).mesh.volume)
 
 
-def hollows(res, p: SkinPlan) -> list[Slab]:
+def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | None]:
     """What a closed part loses inside its skin: the lattice's space and, for a hollow core, the core.
 
     The lattice's space covers only the cells that were kept: where cells
     are left out (walls thinner than the layer, fillets tighter than it),
-    the part stays solid.
+    the part stays solid. With ``beyond``, and every cell kept, also the
+    part beyond the lattice's space, closed: the space is then the part's
+    inner offset less it (:func:`cqcell.cad.skin.inner_offset`).
 
     Raises
     ------
@@ -131,18 +133,27 @@ def hollows(res, p: SkinPlan) -> list[Slab]:
     # Inner faces need not follow the input as closely as a skin's outer face: within a fifth of the skin.
     refined, elements = _refined(res, 2 * FACE_TOLERANCE * p.outer, 2)
     out = [_slab(res, refined, "lattice space", p.outer, p.height - p.inner)]
+    left = _left_out(res, elements)
     if p.core is Core.HOLLOW:
         core = _slab(res, refined, "hollow core", p.height, None)
         if not core.mesh.is_watertight:
-            left = len(res.mesh.quads) + len(res.mesh.tris) - sum(len(e) for e in elements)
-            left += res.report.get("offset", {}).get("thinning", {}).get("elements_left_out", 0)
-            left += res.report.get("lattice", {}).get("elements_left_out_crowded", 0)
             raise InputError(
                 f"--core hollow needs the layer all round the part, but {left} of its cells were left out (walls thinner "
                 "than the layer, fillets tighter than it, crowded struts); use --core solid, or a smaller --offset or fewer --layers"
             )
         out.append(core)
-    return out
+    rest = None
+    if beyond and left == 0:
+        rest = _slab(res, refined, "beyond the lattice's space", p.height - p.inner, None)
+        rest = rest if rest.mesh.is_watertight else None
+    return out, rest
+
+
+def _left_out(res, elements: list[np.ndarray]) -> int:
+    """Cells the layer leaves out: at pinch vertices, where it thinned too far, and where struts crowd."""
+    left = len(res.mesh.quads) + len(res.mesh.tris) - sum(len(e) for e in elements)
+    left += res.report.get("offset", {}).get("thinning", {}).get("elements_left_out", 0)
+    return left + res.report.get("lattice", {}).get("elements_left_out_crowded", 0)
 
 
 def drains(res, p: SkinPlan, floor: trimesh.Trimesh) -> np.ndarray:
@@ -221,12 +232,14 @@ class Skinned:
     skin_faces: int | None = None
     breps: list | None = None  # the part's CAD solids, when the skin's outer face is theirs
     outer_faces: str = "faceted"  # "cad" with ``breps``; otherwise why not, for the report
+    beyond: Slab | None = None  # the part beyond the lattice's space, for an inner face offset from the CAD faces
+    inner_faces: str = "faceted"  # "cad" where the skin's inner face is OCCT's offset of the part's faces
 
     def brep(self, fused):
         """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
         import dataclasses
 
-        from .cad.skin import drill, exact_part, face_count, faceted_solid, lightened, readable, with_skins
+        from .cad.skin import drill, exact_part, face_count, faceted_solid, inner_offset, lightened, readable, with_skins
         from .cad.solids import volume
 
         solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
@@ -235,7 +248,16 @@ class Skinned:
         else:
             part = exact_part(self.breps) if self.breps else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
             drills = [drill(q, self.diameter, self.length) for q in self.holes]
-            shape = lightened(part, solids[0], solids[1:], fused.shape, drills, self.bodies)
+            space, beyond = solids[0], None
+            if self.beyond is not None:
+                inner = inner_offset(part, self.plan.outer)
+                if inner is not None:
+                    space, beyond = inner, faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
+                    self.inner_faces = "cad"
+                    self.free = volume(inner) - volume(beyond)  # the lattice's space, now bounded by the offset
+                else:
+                    self.inner_faces = "faceted: OCCT's offset of the part's faces failed (a fillet or wall thinner than the skin)"
+            shape = lightened(part, space, solids[1:], fused.shape, drills, self.bodies, beyond)
             solids.append(part)
         self.skin_faces = sum(face_count(s) for s in solids)
         shape = readable(shape)
@@ -256,7 +278,7 @@ class Skinned:
     def skin_volume(self) -> float:
         if self.part is None:
             return sum(float(s.mesh.volume) for s in self.slabs)
-        return self.part_volume() - sum(float(s.mesh.volume) for s in self.slabs)
+        return self.part_volume() - self.free - sum(float(s.mesh.volume) for s in self.slabs[1:])
 
     def report(self, lattice_volume: float, total: float, material: str, units: str) -> dict:
         """Volumes, mass and, on a closed part, the weight saved against the solid part."""
@@ -274,6 +296,7 @@ class Skinned:
             "drain_holes": [[float(c) for c in q] for q in self.holes],
             "skin_faces": self.skin_faces,
             "outer_faces": self.outer_faces,
+            "inner_faces": self.inner_faces,
         }
         if self.part is not None:
             part = self.part_volume()
@@ -296,7 +319,8 @@ def prepare(res) -> Skinned:
     if p.core is None:
         parts, free = panel_slabs(res, p)
         return Skinned(p, parts, None, np.zeros((0, 3)), bodies, 0.0, 0.0, free)
-    parts = hollows(res, p)
+    exact = res.prepared is not None and res.prepared.deflection is not None and not cfg.stl_only
+    parts, rest = hollows(res, p, beyond=exact)
     holes = drains(res, p, parts[-1].mesh)
     if not len(holes):
         what = "the hollow core and the lattice's space are" if p.core is Core.HOLLOW else "the lattice's space is"
@@ -307,9 +331,16 @@ def prepare(res) -> Skinned:
         )
     length = drill_length(res, holes) if len(holes) else 0.0
     breps, outer = _cad_part(res, parts)
+    if breps is None or rest is None or _depth(res, rest) < p.outer + 2 * res.prepared.deflection:
+        rest = None  # the skin's inner face stays faceted
     return Skinned(
-        p, parts, _part(res), holes, bodies, float(cfg.drain_holes or 0.0), length, float(parts[0].mesh.volume), None, breps, outer
+        p, parts, _part(res), holes, bodies, float(cfg.drain_holes or 0.0), length, float(parts[0].mesh.volume), None, breps, outer, rest
     )
+
+
+def _depth(res, slab: Slab) -> float:
+    """Least distance of the slab's vertices from the tessellated part."""
+    return float(closest_points(res.surface, np.asarray(slab.mesh.vertices))[0].min())
 
 
 def _cad_part(res, hollows: list[Slab]) -> tuple[list | None, str]:
@@ -325,7 +356,7 @@ def _cad_part(res, hollows: list[Slab]) -> tuple[list | None, str]:
         return None, "faceted: the input is a mesh"
     if any(b.brep is None for b in prep.bodies):
         return None, "faceted: a body is not the whole of one closed CAD solid"
-    depth = min(float(closest_points(res.surface, np.asarray(h.mesh.vertices))[0].min()) for h in hollows)
+    depth = min(_depth(res, h) for h in hollows)
     if depth < 2 * prep.deflection:
         return None, f"faceted: the lattice's space comes within {depth:.3g} of the tessellated part (deflection {prep.deflection:.3g})"
     return [b.brep for b in prep.bodies], "cad"

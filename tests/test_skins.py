@@ -220,6 +220,28 @@ def test_lightened_step_part_keeps_its_cad_faces(lightened):
     assert sum(f.Area() for f in spheres) == pytest.approx(4 * np.pi * 25, rel=1e-7)
     top = [f for f in shape.faces("%PLANE").vals() if abs(f.Center().z - 10) < 1e-9]
     assert sum(f.Area() for f in top) == pytest.approx(30 * 20, rel=1e-9)  # the flat top within its fillets
+    # The skin's inner face is OCCT's offset of those faces: fillets of radius 5 - T, a top T below the top, less
+    # where the lattice's struts and nodes join it.
+    assert res.report["skins"]["inner_faces"] == "cad"
+    inner = [f for f in shape.faces("%CYLINDER").vals() if abs(f._geomAdaptor().Cylinder().Radius() - (5 - T)) < 1e-9]
+    assert 0 < sum(f.Area() for f in inner) < 0.5 * np.pi * (5 - T) * edges
+    under = [f for f in shape.faces("%PLANE").vals() if abs(f.Center().z - (10 - T)) < 1e-9 and f.normalAt().z < -0.999]
+    assert 0 < sum(f.Area() for f in under) < 30 * 20
+
+
+def test_inner_offset_of_a_cad_part_is_exact_or_refused():
+    import cadquery as cq
+
+    from cqcell.cad.skin import exact_part, inner_offset
+    from cqcell.cad.solids import is_valid, volume
+
+    box = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    inner = inner_offset(exact_part([box.val()]), 1.0)
+    assert is_valid(inner) and volume(inner) == pytest.approx(_rounded_box(38, 28, 18, 4), rel=1e-9)
+    # A pocket's rim rounded at 1.5 cannot be offset by 2 into one valid solid: the caller keeps a faceted face.
+    pocket = box.faces(">Z").workplane().rect(20, 10).cutBlind(-8).faces(">Z").edges().fillet(1.5)
+    assert inner_offset(exact_part([pocket.val()]), 1.0) is not None
+    assert inner_offset(exact_part([pocket.val()]), 2.0) is None
 
 
 def test_a_lightened_mesh_part_has_a_faceted_skin(tmp_path):

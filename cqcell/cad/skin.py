@@ -2,7 +2,9 @@
 
 A closed CAD part keeps its own faces: :func:`exact_part` gives its solids
 to :func:`lightened` in place of the faceted part, so its planes, cylinders
-and fillets stay analytic in the STEP file.
+and fillets stay analytic in the STEP file; and :func:`inner_offset` gives
+the skin's inner face as OCCT's offset of those faces, so that the skin is
+exactly as thick everywhere.
 
 A slab mesh becomes a solid of planar faces, one per coplanar region, so a
 flat panel's skin has six faces and not one per triangle. The lattice already is one valid solid, and only its
@@ -15,14 +17,25 @@ from __future__ import annotations
 import numpy as np
 from OCP.BRep import BRep_Builder
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
-from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex, BRepBuilderAPI_MakeWire
+from OCP.BRepBuilderAPI import (
+    BRepBuilderAPI_MakeEdge,
+    BRepBuilderAPI_MakeFace,
+    BRepBuilderAPI_MakeSolid,
+    BRepBuilderAPI_MakeVertex,
+    BRepBuilderAPI_MakeWire,
+)
 from OCP.BRepCheck import BRepCheck_Analyzer
+from OCP.BRepLib import BRepLib
+from OCP.BRepOffset import BRepOffset_Skin
+from OCP.BRepOffsetAPI import BRepOffsetAPI_MakeOffsetShape
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
+from OCP.GeomAbs import GeomAbs_Arc
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pln, gp_Pnt
 from OCP.ShapeFix import ShapeFix_Shape, ShapeFix_Solid
 from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed
 from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
 from OCP.TopoDS import TopoDS, TopoDS_Shape, TopoDS_Shell, TopoDS_Solid
+from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
 from ..skin import planar_regions
@@ -122,6 +135,37 @@ def exact_part(solids: list) -> TopoDS_Shape:
     return compound(shapes)
 
 
+def inner_offset(part: TopoDS_Shape, depth: float) -> TopoDS_Shape | None:
+    """Each solid of ``part`` (:func:`exact_part`) offset ``depth`` inwards, as solids; None where OCCT cannot.
+
+    OCCT offsets the faces (arcs at convex edges, so a fillet of radius r
+    becomes one of r - depth) and gives a shell; the solid it bounds must be
+    valid and keep the part's count of shells. A fillet or a wall thinner
+    than ``depth`` fails that, and the caller keeps a faceted inner face.
+    """
+    out = []
+    for solid in subshapes(part, TopAbs_SOLID):
+        m = BRepOffsetAPI_MakeOffsetShape()
+        try:
+            m.PerformByJoin(solid, -float(depth), 1e-7, BRepOffset_Skin, False, False, GeomAbs_Arc)
+        except Exception:  # noqa: BLE001 - OCCT raises Standard_Failure subclasses on a failed offset
+            return None
+        if not m.IsDone():
+            return None
+        shells = subshapes(m.Shape(), TopAbs_SHELL)
+        if len(shells) != len(subshapes(solid, TopAbs_SHELL)):
+            return None
+        make = BRepBuilderAPI_MakeSolid()
+        for sh in shells:
+            make.Add(TopoDS.Shell_s(sh))
+        inner = make.Solid()
+        BRepLib.OrientClosedSolid_s(inner)
+        if not is_valid(inner, parallel=True) or not 0 < volume(inner) < volume(solid):
+            return None
+        out.append(inner)
+    return compound(out)
+
+
 def face_count(shape: TopoDS_Shape) -> int:
     return count(shape, TopAbs_FACE)
 
@@ -133,8 +177,15 @@ def drill(start: np.ndarray, diameter: float, length: float) -> TopoDS_Shape:
     return BRepPrimAPI_MakeCylinder(ax, 0.5 * diameter, length).Shape()
 
 
-def _cut(shape: TopoDS_Shape, tool: TopoDS_Shape) -> TopoDS_Shape:
-    c = BRepAlgoAPI_Cut(shape, tool)
+def _cut(shape: TopoDS_Shape, *tools: TopoDS_Shape) -> TopoDS_Shape:
+    """``shape`` less the ``tools``, which may overlap each other (each is a separate argument of one boolean)."""
+    c = BRepAlgoAPI_Cut()
+    objects, others = TopTools_ListOfShape(), TopTools_ListOfShape()
+    objects.Append(shape)
+    for t in tools:
+        others.Append(t)
+    c.SetArguments(objects)
+    c.SetTools(others)
     c.SetRunParallel(True)
     c.SetUseOBB(True)
     c.Build()
@@ -144,16 +195,24 @@ def _cut(shape: TopoDS_Shape, tool: TopoDS_Shape) -> TopoDS_Shape:
 
 
 def lightened(
-    part: TopoDS_Shape, space: TopoDS_Shape, cores: list[TopoDS_Shape], lattice: TopoDS_Shape, drills: list[TopoDS_Shape], bodies: int
+    part: TopoDS_Shape,
+    space: TopoDS_Shape,
+    cores: list[TopoDS_Shape],
+    lattice: TopoDS_Shape,
+    drills: list[TopoDS_Shape],
+    bodies: int,
+    deeper: TopoDS_Shape | None = None,
 ) -> TopoDS_Shape:
     """A closed part with the lattice's ``space`` (less the lattice) and hollow ``cores`` taken out, then drilled.
 
     Both lie strictly inside the part, so the part needs no boolean: its
     shell and their shells, turned inside out, bound one solid. The only
     boolean that meets the lattice is the cut of its space, where the
-    lattice crosses the skins' inner faces.
+    lattice crosses the skins' inner faces. With ``deeper`` (the part
+    beyond the lattice's space), ``space`` is the part's inner offset and
+    loses ``deeper`` in the same cut.
     """
-    empty = _cut(space, lattice)
+    empty = _cut(space, lattice) if deeper is None else _cut(space, deeper, lattice)
     builder = BRep_Builder()
     solid = TopoDS_Solid()
     builder.MakeSolid(solid)
