@@ -232,32 +232,32 @@ class Skinned:
     skin_faces: int | None = None
     breps: list | None = None  # the part's CAD solids, when the skin's outer face is theirs
     outer_faces: str = "faceted"  # "cad" with ``breps``; otherwise why not, for the report
-    beyond: Slab | None = None  # the part beyond the lattice's space, for an inner face offset from the CAD faces
-    inner_faces: str = "faceted"  # "cad" where the skin's inner face is OCCT's offset of the part's faces
+    beyond: Slab | None = None  # the part beyond the lattice's space, with ``inner``
+    inner: object | None = None  # the part's inner offset (TopoDS_Shape): the skin's inner face, where it exists
+    inner_faces: str = "faceted"  # "cad" with ``inner``; otherwise why not, for the report
 
     def brep(self, fused):
         """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
         import dataclasses
 
-        from .cad.skin import drill, exact_part, face_count, faceted_solid, inner_offset, lightened, readable, with_skins
+        from .cad.skin import drill, exact_part, face_count, faceted_solid, lightened, readable, with_skins
         from .cad.solids import volume
 
-        solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
         if self.part is None:
+            solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
             shape = with_skins(fused.shape, solids, self.bodies)
         else:
             part = exact_part(self.breps) if self.breps else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
             drills = [drill(q, self.diameter, self.length) for q in self.holes]
-            space, beyond = solids[0], None
-            if self.beyond is not None:
-                inner = inner_offset(part, self.plan.outer)
-                if inner is not None:
-                    space, beyond = inner, faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
-                    self.inner_faces = "cad"
-                    self.free = volume(inner) - volume(beyond)  # the lattice's space, now bounded by the offset
-                else:
-                    self.inner_faces = "faceted: OCCT's offset of the part's faces failed (a fillet or wall thinner than the skin)"
-            shape = lightened(part, space, solids[1:], fused.shape, drills, self.bodies, beyond)
+            exact = self.inner is not None
+            solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs[exact:]]
+            if exact:
+                # The space is the part's inner offset less the part beyond it, cut with the lattice in one boolean.
+                beyond = faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
+                shape = lightened(part, self.inner, solids, fused.shape, drills, self.bodies, beyond)
+                solids.append(self.inner)
+            else:
+                shape = lightened(part, solids[0], solids[1:], fused.shape, drills, self.bodies)
             solids.append(part)
         self.skin_faces = sum(face_count(s) for s in solids)
         shape = readable(shape)
@@ -319,8 +319,7 @@ def prepare(res) -> Skinned:
     if p.core is None:
         parts, free = panel_slabs(res, p)
         return Skinned(p, parts, None, np.zeros((0, 3)), bodies, 0.0, 0.0, free)
-    exact = res.prepared is not None and res.prepared.deflection is not None and not cfg.stl_only
-    parts, rest = hollows(res, p, beyond=exact)
+    parts, rest = hollows(res, p, beyond=res.prepared is not None and res.prepared.deflection is not None)
     holes = drains(res, p, parts[-1].mesh)
     if not len(holes):
         what = "the hollow core and the lattice's space are" if p.core is Core.HOLLOW else "the lattice's space is"
@@ -331,11 +330,52 @@ def prepare(res) -> Skinned:
         )
     length = drill_length(res, holes) if len(holes) else 0.0
     breps, outer = _cad_part(res, parts)
-    if breps is None or rest is None or _depth(res, rest) < p.outer + 2 * res.prepared.deflection:
-        rest = None  # the skin's inner face stays faceted
+    inner, why = _inner_offset(res, p, breps, rest)
+    if inner is not None:
+        parts[0] = Slab(parts[0].name, _without(inner[1], rest.mesh), parts[0].depth_from, parts[0].depth_to)
     return Skinned(
-        p, parts, _part(res), holes, bodies, float(cfg.drain_holes or 0.0), length, float(parts[0].mesh.volume), None, breps, outer, rest
+        p,
+        parts,
+        _part(res),
+        holes,
+        bodies,
+        float(cfg.drain_holes or 0.0),
+        length,
+        float(parts[0].mesh.volume),
+        None,
+        breps,
+        outer,
+        rest if inner is not None else None,
+        None if inner is None else inner[0],
+        why,
     )
+
+
+def _inner_offset(res, p: SkinPlan, breps: list | None, rest: Slab | None) -> tuple[tuple | None, str]:
+    """The part's CAD solids offset a skin inwards, as a shape and its mesh, and ``"cad"``; or None and why not.
+
+    Both the STEP and the STL then bound the lattice's space by that offset,
+    so the skin is the same thickness in both.
+    """
+    if breps is None:
+        return None, "faceted, as the outer face is"
+    if rest is None:
+        return None, "faceted: cells were left out, so the lattice's space does not follow the whole part"
+    if _depth(res, rest) < p.outer + 2 * res.prepared.deflection:
+        return None, "faceted: the part beyond the lattice's space comes too close to the skin"
+    from .cad.skin import boundary_mesh, exact_part, inner_offset
+
+    inner = inner_offset(exact_part(breps), p.outer)
+    if inner is None:
+        return None, "faceted: OCCT's offset of the part's faces failed (a fillet or wall thinner than the skin)"
+    vertices, faces = boundary_mesh(inner, res.prepared.deflection)
+    return (inner, trimesh.Trimesh(vertices, faces, process=False)), "cad"
+
+
+def _without(mesh: trimesh.Trimesh, tool: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` less ``tool`` (manifold3d)."""
+    out = (_manifold(mesh) - _manifold(tool)).to_mesh64()
+    return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
 
 
 def _depth(res, slab: Slab) -> float:

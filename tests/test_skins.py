@@ -227,6 +227,8 @@ def test_lightened_step_part_keeps_its_cad_faces(lightened):
     assert 0 < sum(f.Area() for f in inner) < 0.5 * np.pi * (5 - T) * edges
     under = [f for f in shape.faces("%PLANE").vals() if abs(f.Center().z - (10 - T)) < 1e-9 and f.normalAt().z < -0.999]
     assert 0 < sum(f.Area() for f in under) < 30 * 20
+    # The STL's skin is bounded by the same offset, tessellated: its volume is the STEP's.
+    assert res.stl_mesh.volume == pytest.approx(res.report["brep"]["step_reimport"]["volume"], rel=2e-3)
 
 
 def test_inner_offset_of_a_cad_part_is_exact_or_refused():

@@ -166,6 +166,28 @@ def inner_offset(part: TopoDS_Shape, depth: float) -> TopoDS_Shape | None:
     return compound(out)
 
 
+def boundary_mesh(shape: TopoDS_Shape, deflection: float) -> tuple[np.ndarray, np.ndarray]:
+    """The closed triangle mesh of a solid's faces, welded where faces share edges, wound outwards.
+
+    Returns
+    -------
+    vertices : (v, 3) float
+    faces : (t, 3) int
+    """
+    import cadquery as cq
+    import trimesh
+
+    points, triangles = cq.Shape.cast(shape).tessellate(float(deflection), 0.2)
+    mesh = trimesh.Trimesh(np.array([p.toTuple() for p in points]), np.asarray(triangles, dtype=np.int64), process=True)
+    mesh.update_faces(mesh.nondegenerate_faces())  # a sphere's pole row collapses once its copies are welded
+    mesh.remove_unreferenced_vertices()
+    if not mesh.is_watertight:
+        raise CadError("the part's inner offset did not tessellate into a closed mesh")
+    if mesh.volume < 0:
+        mesh.invert()
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+
+
 def face_count(shape: TopoDS_Shape) -> int:
     return count(shape, TopAbs_FACE)
 
