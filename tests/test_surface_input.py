@@ -109,3 +109,17 @@ def test_nan_and_nonmanifold_and_degenerate(tmp_path):
     flat = np.array([[[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 0, 0], [0, 0, 0], [1, 1, 0]]], float)
     with pytest.raises(InputError, match="no triangle of non-zero area"):
         surface_from_triangles(flat)
+
+
+def test_a_clean_cad_part_needs_no_repair(caplog):
+    # Its eight corner spheres each have a pole, which the kernel's tessellation samples as one point many times;
+    # those triangles are the kernel's, and a user's clean part must not be reported as repaired.
+    import cadquery as cq
+
+    from cqcell.config import Config
+    from cqcell.inputs import prepare
+
+    part = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    p = prepare(part, Config(cell_size=8, offset=4))
+    assert p.repairs.total == 0 and "repaired" not in caplog.text
+    assert p.bodies[0].closed and p.bodies[0].volume == pytest.approx(part.val().Volume(), rel=2e-3)

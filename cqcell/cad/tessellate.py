@@ -65,6 +65,12 @@ def _bodies(shape: cq.Shape) -> list[cq.Shape]:
     return list(shells) if shells else [cq.Compound.makeCompound(shape.Faces())]
 
 
+def _collapsed(t: np.ndarray, eps: float) -> np.ndarray:
+    """(f,) bool: triangles (f, 3, 3) with two corners within ``eps`` of each other."""
+    d = [np.linalg.norm(t[:, i] - t[:, j], axis=1) for i, j in ((0, 1), (1, 2), (2, 0))]
+    return np.minimum.reduce(d) <= eps
+
+
 def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, selector: str | list | None = None) -> MeshInput:
     """Triangles of CadQuery shapes, with the face and body of each.
 
@@ -107,6 +113,11 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
                 continue
             v = np.array([p.toTuple() for p in verts])
             t = v[np.asarray(idx)]
+            # A sphere's or a cone's pole is one point sampled many times: the triangles there have two corners
+            # at it. They are the kernel's, not the part's, so they go here rather than being reported as repairs.
+            t = t[~_collapsed(t, 1e-6 * tolerance)]
+            if not len(t):
+                continue
             tris.append(t)
             face_ids.append(np.full(len(t), len(faces)))
             body_ids.append(np.full(len(t), b))
