@@ -114,6 +114,9 @@ class Engine:
         # unions 30 % slower in a worker than here (measured on 1,716 hubs); our tasks are short and allocation-heavy.
         from distributed.deploy.spec import SpecCluster
 
+        # The cluster's chatter stays out of the terminal while it shuts down too: LocalCluster's silence_logs lasts
+        # until its close, which restores the level it found, and comms that close late then log tracebacks at INFO.
+        logging.getLogger("distributed").setLevel(logging.ERROR)
         before = set(SpecCluster._instances)
         try:
             with _main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
