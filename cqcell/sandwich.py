@@ -230,8 +230,8 @@ class Skinned:
     length: float
     free: float
     skin_faces: int | None = None
-    breps: list | None = None  # the part's CAD solids, when the skin's outer face is theirs
-    outer_faces: str = "faceted"  # "cad" with ``breps``; otherwise why not, for the report
+    cad_part: object | None = None  # the part's CAD solids as one TopoDS_Shape, when the skin's outer face is theirs
+    outer_faces: str = "faceted"  # "cad" with ``cad_part``; otherwise why not, for the report
     beyond: Slab | None = None  # the part beyond the lattice's space, with ``inner``
     inner: object | None = None  # the part's inner offset (TopoDS_Shape): the skin's inner face, where it exists
     inner_faces: str = "faceted"  # "cad" with ``inner``; otherwise why not, for the report
@@ -240,25 +240,27 @@ class Skinned:
         """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
         import dataclasses
 
-        from .cad.skin import drill, exact_part, face_count, faceted_solid, lightened, readable, with_skins
+        from .cad.skin import drill, face_count, faceted_solid, lightened, readable, with_skins
         from .cad.solids import volume
 
         if self.part is None:
             solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
             shape = with_skins(fused.shape, solids, self.bodies)
         else:
-            part = exact_part(self.breps) if self.breps else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
+            part = (
+                self.cad_part if self.cad_part is not None else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
+            )
             drills = [drill(q, self.diameter, self.length) for q in self.holes]
-            exact = self.inner is not None
-            solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs[exact:]]
-            if exact:
-                # The space is the part's inner offset less the part beyond it, cut with the lattice in one boolean.
-                beyond = faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
-                shape = lightened(part, self.inner, solids, fused.shape, drills, self.bodies, beyond)
-                solids.append(self.inner)
+            cores = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs[1:]]
+            if self.inner is None:
+                space = faceted_solid(np.asarray(self.slabs[0].mesh.vertices), np.asarray(self.slabs[0].mesh.faces))
+                shape = lightened(part, space, cores, fused.shape, drills, self.bodies)
             else:
-                shape = lightened(part, solids[0], solids[1:], fused.shape, drills, self.bodies)
-            solids.append(part)
+                # The space is the part's inner offset less the part beyond it, cut with the lattice in one boolean.
+                space = self.inner
+                beyond = faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
+                shape = lightened(part, space, cores, fused.shape, drills, self.bodies, beyond)
+            solids = [*cores, space, part]
         self.skin_faces = sum(face_count(s) for s in solids)
         shape = readable(shape)
         return dataclasses.replace(fused, shape=shape, volume=volume(shape))
@@ -271,8 +273,10 @@ class Skinned:
 
     def part_volume(self) -> float:
         """The closed part's volume: its CAD solids' where the skin keeps their faces, else its mesh's."""
-        if self.breps:
-            return sum(float(b.Volume()) for b in self.breps)
+        if self.cad_part is not None:
+            from .cad.solids import volume
+
+            return volume(self.cad_part)
         return float(self.part.volume)
 
     def skin_volume(self) -> float:
@@ -319,7 +323,9 @@ def prepare(res) -> Skinned:
     if p.core is None:
         parts, free = panel_slabs(res, p)
         return Skinned(p, parts, None, np.zeros((0, 3)), bodies, 0.0, 0.0, free)
-    parts, rest = hollows(res, p, beyond=res.prepared is not None and res.prepared.deflection is not None)
+    prep = res.prepared
+    cad_bodies = prep is not None and prep.deflection is not None and all(b.brep is not None for b in prep.bodies)
+    parts, rest = hollows(res, p, beyond=cad_bodies)  # the part beyond the layer only serves a CAD part's inner offset
     holes = drains(res, p, parts[-1].mesh)
     if not len(holes):
         what = "the hollow core and the lattice's space are" if p.core is Core.HOLLOW else "the lattice's space is"
@@ -329,8 +335,8 @@ def prepare(res) -> Skinned:
             cfg.drain_count,
         )
     length = drill_length(res, holes) if len(holes) else 0.0
-    breps, outer = _cad_part(res, parts)
-    inner, why = _inner_offset(res, p, breps, rest)
+    cad_part, outer = _cad_part(res, parts)
+    inner, why = _inner_offset(res, p, cad_part, rest)
     if inner is not None:
         parts[0] = Slab(parts[0].name, _without(inner[1], rest.mesh), parts[0].depth_from, parts[0].depth_to)
     return Skinned(
@@ -342,30 +348,29 @@ def prepare(res) -> Skinned:
         float(cfg.drain_holes or 0.0),
         length,
         float(parts[0].mesh.volume),
-        None,
-        breps,
-        outer,
-        rest if inner is not None else None,
-        None if inner is None else inner[0],
-        why,
+        cad_part=cad_part,
+        outer_faces=outer,
+        beyond=None if inner is None else rest,
+        inner=None if inner is None else inner[0],
+        inner_faces=why,
     )
 
 
-def _inner_offset(res, p: SkinPlan, breps: list | None, rest: Slab | None) -> tuple[tuple | None, str]:
+def _inner_offset(res, p: SkinPlan, cad_part, rest: Slab | None) -> tuple[tuple | None, str]:
     """The part's CAD solids offset a skin inwards, as a shape and its mesh, and ``"cad"``; or None and why not.
 
     Both the STEP and the STL then bound the lattice's space by that offset,
     so the skin is the same thickness in both.
     """
-    if breps is None:
+    if cad_part is None:
         return None, "faceted, as the outer face is"
     if rest is None:
         return None, "faceted: cells were left out, so the lattice's space does not follow the whole part"
     if _depth(res, rest) < p.outer + 2 * res.prepared.deflection:
         return None, "faceted: the part beyond the lattice's space comes too close to the skin"
-    from .cad.skin import boundary_mesh, exact_part, inner_offset
+    from .cad.skin import boundary_mesh, inner_offset
 
-    inner = inner_offset(exact_part(breps), p.outer)
+    inner = inner_offset(cad_part, p.outer)
     if inner is None:
         return None, "faceted: OCCT's offset of the part's faces failed (a fillet or wall thinner than the skin)"
     vertices, faces = boundary_mesh(inner, res.prepared.deflection)
@@ -383,8 +388,8 @@ def _depth(res, slab: Slab) -> float:
     return float(closest_points(res.surface, np.asarray(slab.mesh.vertices))[0].min())
 
 
-def _cad_part(res, hollows: list[Slab]) -> tuple[list | None, str]:
-    """The chosen bodies' CAD solids, for the skin's outer face, and ``"cad"``; or None and why the skin stays faceted.
+def _cad_part(res, hollows: list[Slab]) -> tuple[object | None, str]:
+    """The chosen bodies' CAD solids as one shape, for the skin's outer face, and ``"cad"``; or None and why it stays faceted.
 
     The hollows are built from the tessellation, so the CAD faces bound them
     only where they lie clear inside: each of their vertices at least twice
@@ -399,4 +404,6 @@ def _cad_part(res, hollows: list[Slab]) -> tuple[list | None, str]:
     depth = min(_depth(res, h) for h in hollows)
     if depth < 2 * prep.deflection:
         return None, f"faceted: the lattice's space comes within {depth:.3g} of the tessellated part (deflection {prep.deflection:.3g})"
-    return [b.brep for b in prep.bodies], "cad"
+    from .cad.skin import exact_part
+
+    return exact_part([b.brep for b in prep.bodies]), "cad"

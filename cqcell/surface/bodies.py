@@ -158,11 +158,10 @@ def split_bodies(
 
 def _solid(inp: MeshInput, g: int):
     """The CAD solid of body id ``g`` of a B-rep input, or None (a shell, a mesh input)."""
-    shapes = inp.solids
-    if shapes is None or not 0 <= g < len(shapes):
+    if inp.solids is None:
         return None
-    shape = shapes[g]
-    return shape if getattr(shape, "ShapeType", lambda: "")() == "Solid" else None
+    shape = inp.solids[g]
+    return shape if shape.ShapeType() == "Solid" else None
 
 
 def _no_shared_edges(faces: np.ndarray) -> bool:
