@@ -1,6 +1,6 @@
 """What skins cost: a sandwich panel on the thesis half cylinder beside the same lattice without skins.
 
-Run from any folder: python benchmarks/skins.py [--scale demo,thesis] [--out FILE.json]
+Run from any folder: python benchmarks/skins.py [--scale demo,thesis] [--part] [--out FILE.json]
 
 Both runs are whole ``cqcell run`` calls in this process, one after the
 other, so the ratio holds on a shared machine. ``demo`` is the demo's
@@ -8,6 +8,11 @@ lattice (25.4 mm radius, 6.35 mm cells, 5.08 mm layer) with 1 mm skins on
 both sides. ``thesis`` is the thesis's cell size; its layer is 2.03 mm, so
 1 mm skins on both sides would leave no room, and it uses 0.4 mm skins.
 The target is at most 30 % more time with the skins (issue "Skins").
+
+``--part`` adds a closed part lightened inside its skin: a filleted
+40 x 30 x 20 mm box (fillets 5), 1 mm skin, hollow core, two 2 mm drain
+holes, read once as STEP (the skin is the CAD faces and their offset) and
+once as an STL of the same box (a faceted skin), one after the other.
 """
 
 from __future__ import annotations
@@ -62,16 +67,68 @@ def _run(scale: str, skin: float | None) -> dict:
     return out
 
 
+def _lightened(path: str) -> dict:
+    from cqcell.config import Config
+    from cqcell.pipeline import run
+
+    cfg = Config(cell_size=8, offset=4, skin=1.0, core="hollow", drain_holes=2.0, strut_diameter=0.6)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = run(path, cfg, tmp, figures=False)
+        wall = time.perf_counter() - t0
+    rep, sk = res.report, res.report["skins"]
+    step = rep["brep"]["step_reimport"]
+    return {
+        "seconds": wall,
+        "brep": rep["timings_s"].get("brep", 0.0),
+        "brep_skins": rep["timings_s"].get("brep_skins", 0.0),
+        "skin_faces": sk["skin_faces"],
+        "outer_faces": sk["outer_faces"],
+        "inner_faces": sk["inner_faces"],
+        "step_ok": step["ok"],
+        "step_volume": step["volume"],
+        "stl_over_step": float(res.stl_mesh.volume) / step["volume"],
+        "weight_saved": 1.0 - step["volume"] / sk["part_volume"],
+    }
+
+
+def _part_rows() -> list[dict]:
+    import cadquery as cq
+
+    box = cq.Workplane("XY").box(40, 30, 20).edges().fillet(5)
+    rows = []
+    print(
+        f"{'lightened box':>14s} {'whole s':>8s} {'lattice B-rep s':>16s} {'skin B-rep s':>13s} {'skin faces':>11s} "
+        f"{'STEP mm3':>9s} {'STL/STEP':>9s} {'saved':>6s} {'STEP ok':>8s}  skin faces are"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in ("step", "stl"):
+            path = f"{tmp}/box.{kind}"
+            cq.exporters.export(box, path, **({"tolerance": 0.05} if kind == "stl" else {}))
+            r = _lightened(path)
+            rows.append({"input": kind} | r)
+            print(
+                f"{kind.upper():>14s} {r['seconds']:8.1f} {r['brep']:16.1f} {r['brep_skins']:13.1f} {r['skin_faces']:11d} "
+                f"{r['step_volume']:9.1f} {r['stl_over_step']:9.4f} {r['weight_saved']:6.1%} {str(r['step_ok']):>8s}  "
+                f"outer {r['outer_faces']}; inner {r['inner_faces']}",
+                flush=True,
+            )
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scale", default="demo", help="comma list of: " + ", ".join(SCALES))
+    ap.add_argument("--scale", default="demo", help="comma list of: " + ", ".join(SCALES) + " (empty for none)")
+    ap.add_argument("--part", action="store_true", help="also a closed box lightened inside its skin, from STEP and from STL")
     ap.add_argument("--out", help="write the rows as JSON here")
     args = ap.parse_args()
     rows = []
-    print(
-        f"{'scale':>7s} {'struts':>7s} {'skin mm':>8s} {'lattice s':>10s} {'sandwich s':>11s} {'ratio':>6s} {'target':>7s} {'skin B-rep s':>13s} {'skin STL s':>11s} {'skin faces':>11s} {'STEP ok':>8s}"
-    )
-    for scale in args.scale.split(","):
+    scales = [x for x in args.scale.split(",") if x]
+    if scales:
+        print(
+            f"{'scale':>7s} {'struts':>7s} {'skin mm':>8s} {'lattice s':>10s} {'sandwich s':>11s} {'ratio':>6s} {'target':>7s} {'skin B-rep s':>13s} {'skin STL s':>11s} {'skin faces':>11s} {'STEP ok':>8s}"
+        )
+    for scale in scales:
         bare = _run(scale, None)
         skin = SCALES[scale][4]
         sand = _run(scale, skin)
@@ -82,6 +139,8 @@ def main() -> None:
             f"{sand['brep_skins']:13.1f} {sand['stl_skins']:11.1f} {sand.get('skin_faces', 0):11d} {str(sand['step_ok']):>8s}",
             flush=True,
         )
+    if args.part:
+        rows.append({"lightened": _part_rows()})
     if args.out:
         with open(args.out, "w") as fh:
             json.dump(rows, fh, indent=1)
