@@ -19,7 +19,7 @@ import trimesh
 from .config import Config, Core, NodeMode
 from .errors import InputError
 from .skin import Refined, SkinPlan, drain_points, plan, refine, skin_frames, skin_struts, slab_mesh, without_pinches
-from .surface.distance import closest_points
+from .surface.distance import depth_inside
 from .truss.graph import LatticeGraph
 from .truss.hubs import hub_layout
 
@@ -128,7 +128,7 @@ def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | 
     ------
     InputError
         For a hollow core when cells were left out: the core would have no
-        closed inner skin.
+        closed inner skin. Where a hollow would cross the part's faces.
     """
     # Inner faces need not follow the input as closely as a skin's outer face: within a fifth of the skin.
     refined, elements = _refined(res, 2 * FACE_TOLERANCE * p.outer, 2)
@@ -142,6 +142,16 @@ def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | 
                 "than the layer, fillets tighter than it, crowded struts); use --core solid, or a smaller --offset or fewer --layers"
             )
         out.append(core)
+    # The hollows become inner shells of the part with no boolean against it, so none may cross its faces.
+    depth = [depth_inside(res.surface, np.asarray(h.mesh.vertices)) for h in out]
+    crossing = [(h.name, d) for h, d in zip(out, depth) if (d < 0).any()]
+    if crossing:
+        name, d = crossing[0]
+        raise InputError(
+            f"the {name} would cross the part's faces ({int(np.count_nonzero(d < 0))} of its points lie outside the "
+            f"part, up to {-float(d.min()):.3g} out): walls thinner than the skin and the layer, or features smaller "
+            "than a cell; use a smaller --offset or --cell-size"
+        )
     rest = None
     if beyond and left == 0:
         rest = _slab(res, refined, "beyond the lattice's space", p.height - p.inner, None)
@@ -384,8 +394,8 @@ def _without(mesh: trimesh.Trimesh, tool: trimesh.Trimesh) -> trimesh.Trimesh:
 
 
 def _depth(res, slab: Slab) -> float:
-    """Least distance of the slab's vertices from the tessellated part."""
-    return float(closest_points(res.surface, np.asarray(slab.mesh.vertices))[0].min())
+    """Least depth of the slab's vertices in the tessellated part; negative where one lies outside it."""
+    return float(depth_inside(res.surface, np.asarray(slab.mesh.vertices)).min())
 
 
 def _cad_part(res, hollows: list[Slab]) -> tuple[object | None, str]:

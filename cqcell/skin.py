@@ -331,16 +331,21 @@ def slab_mesh(
 
 
 def _pushed(surface: Surface, q: np.ndarray, length: np.ndarray, keep: int, rounds: int = 8) -> np.ndarray:
-    """Points past the first ``keep`` moved until each is at least its ``length`` from the surface."""
+    """Points past the first ``keep`` moved until each is at least its ``length`` from the surface, on its offset side."""
     q = q.copy()
     todo = np.arange(keep, len(q))
     for _ in range(rounds):
         if not len(todo):
             break
-        d, _, c = closest_points(surface, q[todo])
-        near = d < length[todo] * (1 - 1e-6)
-        todo, c = todo[near], c[near]
+        d, tri, c = closest_points(surface, q[todo])
         away = q[todo] - c
+        n = surface.offset_normals[tri]
+        # A point offset along one face's normal at a crease slides along the other face: it is on the surface,
+        # or past it. Such a point goes along the offset side's normal where it is closest, never further out.
+        wrong = np.einsum("ij,ij->i", away, n) <= 1e-9 * length[todo]
+        near = wrong | (d < length[todo] * (1 - 1e-6))
+        todo, c, away, n, wrong = todo[near], c[near], away[near], n[near], wrong[near]
+        away[wrong] = n[wrong]
         q[todo] = c + length[todo, None] * away / np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-300)
     return q
 

@@ -12,7 +12,7 @@ from cqcell.geometry import corner_jacobians
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.offset.layers import flipped, offset_layers
 from cqcell.shapes import EXAMPLES, plane_concave
-from cqcell.surface.distance import closest_points
+from cqcell.surface.distance import closest_points, depth_inside
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 
@@ -82,3 +82,18 @@ def test_offset_beyond_concave_radius_is_refused_when_strict():
     m = build_surface_mesh(s, smp, 0.32, 0.5)
     with pytest.raises(OffsetError, match=r"use --offset [0-9.]+ or less, or leave out --strict-offset"):
         offset_layers(s, smp, m.points, m.kind, m.ref, [m.quads, m.tris], 6.0, strict=True)
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_depth_inside_a_box_is_signed(flip):
+    """Depth in a closed 4 x 2 x 2 box: the distance to its nearest face, negative outside, whichever way it is wound."""
+    import trimesh
+
+    from cqcell.surface.topology import Surface
+
+    box = trimesh.creation.box((4.0, 2.0, 2.0))
+    faces = np.asarray(box.faces)
+    s = Surface(np.asarray(box.vertices), faces[:, ::-1] if flip else faces)
+    pts = np.array([[0, 0, 0], [1.5, 0, 0.2], [2.5, 0, 0], [0, 0, 1.5], [3, 2, 2]], float)
+    expected = [1.0, 0.5, -0.5, -0.5, -np.sqrt(3)]
+    assert depth_inside(s, pts) == pytest.approx(expected)

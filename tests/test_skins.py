@@ -131,6 +131,23 @@ def test_slab_of_a_curved_surface_follows_it_and_is_closed():
     assert along_columns(pts, layers, 3.0, 1.5) == pytest.approx(pts + 1.5 * inward)
 
 
+def test_slab_points_refined_on_a_crease_stay_inside_a_box():
+    """Midpoints on a box's edges, offset along one face's normal, slide along the other face; they must end inside."""
+    a = np.array([2.0, 1.5, 1.0])
+    box = trimesh.creation.box(2 * a).subdivide()
+    pts, faces = np.asarray(box.vertices), np.asarray(box.faces)
+    surf = Surface(pts, faces[:, ::-1])  # wound towards the layer, inwards
+    on = np.abs(np.abs(pts) - a) < 1e-9  # the faces each node lies on
+    offset = 0.5
+    layers = [pts - offset * np.sign(pts) * on]  # offset from every face the node lies on
+    refined = refine(surf, pts, [faces[:, ::-1]], -1.0, most=1)  # one split, whatever the chord error
+    slab = slab_mesh(surf, refined, pts, layers, offset, 0.2, 0.4)
+    v = np.asarray(slab.vertices)
+    assert slab.is_watertight
+    # Distance from the box's boundary: every vertex at least the slab's near depth inside it.
+    assert (a - np.abs(v)).min(axis=1).min() >= 0.2 - 1e-9
+
+
 def test_refinement_keeps_shared_midpoints():
     quads = np.array([[0, 1, 2, 3], [1, 4, 5, 2]])
     pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0]], float)
