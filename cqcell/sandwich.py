@@ -149,8 +149,8 @@ def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | 
         name, d = crossing[0]
         raise InputError(
             f"the {name} would cross the part's faces ({int(np.count_nonzero(d < 0))} of its points lie outside the "
-            f"part, up to {-float(d.min()):.3g} out): walls thinner than the skin and the layer, or features smaller "
-            "than a cell; use a smaller --offset or --cell-size"
+            f"part, up to {-float(d.min()):.3g} out): the part has walls thinner than the skin and the layer on both "
+            "sides; use a smaller --offset or --skin"
         )
     rest = None
     if beyond and left == 0:
