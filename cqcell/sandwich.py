@@ -115,14 +115,15 @@ def panel_slabs(res, p: SkinPlan) -> tuple[list[Slab], float]:
     return slabs, float(_slab(res, refined, "free", p.outer, p.height - p.inner).mesh.volume)
 
 
-def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | None]:
-    """What a closed part loses inside its skin: the lattice's space and, for a hollow core, the core.
+def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | None, float]:
+    """What a closed part loses inside its skin: the lattice's space and, for a hollow core, the core; and how deep they lie.
 
     The lattice's space covers only the cells that were kept: where cells
     are left out (walls thinner than the layer, fillets tighter than it),
     the part stays solid. With ``beyond``, and every cell kept, also the
     part beyond the lattice's space, closed: the space is then the part's
-    inner offset less it (:func:`cqcell.cad.skin.inner_offset`).
+    inner offset less it (:func:`cqcell.cad.skin.inner_offset`). The
+    least depth of the hollows' vertices in the tessellated part comes last.
 
     Raises
     ------
@@ -156,7 +157,7 @@ def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | 
     if beyond and left == 0:
         rest = _slab(res, refined, "beyond the lattice's space", p.height - p.inner, None)
         rest = rest if rest.mesh.is_watertight else None
-    return out, rest
+    return out, rest, min(float(d.min()) for d in depth)
 
 
 def _left_out(res, elements: list[np.ndarray]) -> int:
@@ -335,7 +336,7 @@ def prepare(res) -> Skinned:
         return Skinned(p, parts, None, np.zeros((0, 3)), bodies, 0.0, 0.0, free)
     prep = res.prepared
     cad_bodies = prep is not None and prep.deflection is not None and all(b.brep is not None for b in prep.bodies)
-    parts, rest = hollows(res, p, beyond=cad_bodies)  # the part beyond the layer only serves a CAD part's inner offset
+    parts, rest, depth = hollows(res, p, beyond=cad_bodies)  # the part beyond the layer only serves a CAD part's inner offset
     holes = drains(res, p, parts[-1].mesh)
     if not len(holes):
         what = "the hollow core and the lattice's space are" if p.core is Core.HOLLOW else "the lattice's space is"
@@ -345,7 +346,7 @@ def prepare(res) -> Skinned:
             cfg.drain_count,
         )
     length = drill_length(res, holes) if len(holes) else 0.0
-    cad_part, outer = _cad_part(res, parts)
+    cad_part, outer = _cad_part(res, depth)
     inner, why = _inner_offset(res, p, cad_part, rest)
     if inner is not None:
         parts[0] = Slab(parts[0].name, _without(inner[1], rest.mesh), parts[0].depth_from, parts[0].depth_to)
@@ -398,20 +399,19 @@ def _depth(res, slab: Slab) -> float:
     return float(depth_inside(res.surface, np.asarray(slab.mesh.vertices)).min())
 
 
-def _cad_part(res, hollows: list[Slab]) -> tuple[object | None, str]:
+def _cad_part(res, depth: float) -> tuple[object | None, str]:
     """The chosen bodies' CAD solids as one shape, for the skin's outer face, and ``"cad"``; or None and why it stays faceted.
 
     The hollows are built from the tessellation, so the CAD faces bound them
     only where they lie clear inside: each of their vertices at least twice
     the tessellation's deflection (every triangle's distance from its face)
-    deep in the tessellated part.
+    deep in the tessellated part: ``depth`` is the least (:func:`hollows`).
     """
     prep = res.prepared
     if prep is None or prep.deflection is None:
         return None, "faceted: the input is a mesh"
     if any(b.brep is None for b in prep.bodies):
         return None, "faceted: a body is not the whole of one closed CAD solid"
-    depth = min(_depth(res, h) for h in hollows)
     if depth < 2 * prep.deflection:
         return None, f"faceted: the lattice's space comes within {depth:.3g} of the tessellated part (deflection {prep.deflection:.3g})"
     from .cad.skin import exact_part
