@@ -26,6 +26,10 @@ from .errors import InputError
 from .surface.distance import closest_points
 from .surface.topology import Surface, edge_table
 
+# A column whose tip lies closer to the surface than this share of its length stands at a crease (the
+# surface turns by more than 30 degrees there).
+CREASE_COS = float(np.cos(np.radians(15.0)))
+
 
 @dataclass(frozen=True)
 class SkinPlan:
@@ -308,16 +312,16 @@ def slab_mesh(
     faces, W, nb = refined.faces, refined.weights, len(base)
 
     def at(depth: float) -> np.ndarray:
-        # Surface nodes keep their columns exactly, so the cells and the skins agree there. Points that
-        # refinement adds are offset from the surface point under them by the columns' interpolated length
-        # (thinning included), then pushed clear of the rest of the surface, as the layers' offset is.
+        # Surface nodes keep their columns exactly, so the cells and the skins agree there. A point that
+        # refinement adds starts where the columns' tips interpolate to, moved as far as projecting it onto
+        # the surface moved it, so it stays on the offset plane of a flat face next to a crease. It is then
+        # pushed to the columns' interpolated depth, clear of the rest of the surface, as the layers' offset is.
         col = along_columns(base, layers, offset, depth)
         if refined.normals is None:
             return col
-        length = W @ np.linalg.norm(col - base, axis=1)
-        q = refined.projected + length[:, None] * refined.normals
+        q = W @ col + (refined.projected - W @ base)
         q[:nb] = col
-        return _pushed(surface, q, length, nb)
+        return _pushed(surface, q, W @ _column_depth(surface, base, col), nb)
 
     lo = at(depth_from)
     n = len(lo)
@@ -328,6 +332,19 @@ def slab_mesh(
         v = np.vstack([lo, hi])
         f = np.concatenate([faces[:, ::-1], faces + n, _walls(faces, n)])
     return trimesh.Trimesh(v, f, process=False)
+
+
+def _column_depth(surface: Surface, base: np.ndarray, col: np.ndarray) -> np.ndarray:
+    """(n,) float: how deep each column's tip lies: its length, or its distance from the surface at a crease.
+
+    A column at a convex edge runs along the bisector, longer than its depth (by √2 at a right angle);
+    its length would push the points refined beside it past the offset plane and fold the slab. Its tip's
+    distance from the surface is its depth there. Elsewhere the length is kept: on a coarse tessellation of
+    a smooth surface the tips lie a little closer to the chords than the layer's depth.
+    """
+    length = np.linalg.norm(col - base, axis=1)
+    dist = closest_points(surface, col)[0]
+    return np.where(dist < CREASE_COS * length, dist, length)
 
 
 def _pushed(surface: Surface, q: np.ndarray, length: np.ndarray, keep: int, rounds: int = 8) -> np.ndarray:

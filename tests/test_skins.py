@@ -148,6 +148,25 @@ def test_slab_points_refined_on_a_crease_stay_inside_a_box():
     assert (a - np.abs(v)).min(axis=1).min() >= 0.2 - 1e-9
 
 
+def test_slab_of_a_box_between_two_depths_is_the_box_shrunk_by_each():
+    """Refined points next to a box's edges stay on the offset planes: the slab is exactly the box shrunk by 0.2 less the box shrunk by 0.4."""
+    a = np.array([2.0, 1.5, 1.0])
+    box = trimesh.creation.box(2 * a).subdivide()
+    pts, faces = np.asarray(box.vertices), np.asarray(box.faces)
+    surf = Surface(pts, faces[:, ::-1])
+    on = np.abs(np.abs(pts) - a) < 1e-9
+    offset = 0.5
+    layers = [pts - offset * np.sign(pts) * on]
+    refined = refine(surf, pts, [faces[:, ::-1]], -1.0, most=2)
+    slab = slab_mesh(surf, refined, pts, layers, offset, 0.2, 0.4)
+    v = np.asarray(slab.vertices)
+    n = len(v) // 2
+    # Each face's vertices at their own depth from the box's boundary, and the volume between the two shrunk boxes.
+    assert (a - np.abs(v[:n])).min(axis=1) == pytest.approx(np.full(n, 0.2), abs=1e-9)
+    assert (a - np.abs(v[n:])).min(axis=1) == pytest.approx(np.full(n, 0.4), abs=1e-9)
+    assert slab.volume == pytest.approx(np.prod(2 * (a - 0.2)) - np.prod(2 * (a - 0.4)), rel=1e-9)
+
+
 def test_refinement_keeps_shared_midpoints():
     quads = np.array([[0, 1, 2, 3], [1, 4, 5, 2]])
     pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0]], float)
