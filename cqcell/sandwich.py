@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 from .config import Config, Core, NodeMode
-from .errors import InputError
+from .errors import CadError, InputError
 from .skin import Refined, SkinPlan, drain_points, plan, refine, skin_frames, skin_struts, slab_mesh, without_pinches
 from .surface.distance import depth_inside
 from .truss.graph import LatticeGraph
@@ -251,30 +251,40 @@ class Skinned:
         """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
         import dataclasses
 
-        from .cad.skin import drill, face_count, faceted_solid, lightened, readable, with_skins
+        from .cad.skin import face_count, readable
         from .cad.solids import volume
 
-        if self.part is None:
-            solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
-            shape = with_skins(fused.shape, solids, self.bodies)
-        else:
-            part = (
-                self.cad_part if self.cad_part is not None else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
-            )
-            drills = [drill(q, self.diameter, self.length) for q in self.holes]
-            cores = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs[1:]]
-            if self.inner is None:
-                space = faceted_solid(np.asarray(self.slabs[0].mesh.vertices), np.asarray(self.slabs[0].mesh.faces))
-                shape = lightened(part, space, cores, fused.shape, drills, self.bodies)
-            else:
-                # The space is the part's inner offset less the part beyond it, cut with the lattice in one boolean.
-                space = self.inner
-                beyond = faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
-                shape = lightened(part, space, cores, fused.shape, drills, self.bodies, beyond)
-            solids = [*cores, space, part]
+        try:
+            shape, solids = self._joined(fused.shape)
+        except CadError as exc:
+            # OCCT's one boolean of the whole lattice with its skins; the mesh engine does not depend on it.
+            raise InputError(
+                f"the lattice with its skins did not come out as one valid B-rep solid ({exc}): the CAD kernel's cut of "
+                "the lattice's space fails on this part; --stl-only writes it as a watertight STL and 3MF without the B-rep"
+            ) from None
         self.skin_faces = sum(face_count(s) for s in solids)
         shape = readable(shape)
         return dataclasses.replace(fused, shape=shape, volume=volume(shape))
+
+    def _joined(self, lattice):
+        """The lattice (TopoDS_Shape) with the skins, and the skins' solids."""
+        from .cad.skin import drill, faceted_solid, lightened, with_skins
+
+        if self.part is None:
+            solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
+            return with_skins(lattice, solids, self.bodies), solids
+        part = self.cad_part if self.cad_part is not None else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
+        drills = [drill(q, self.diameter, self.length) for q in self.holes]
+        cores = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs[1:]]
+        if self.inner is None:
+            space = faceted_solid(np.asarray(self.slabs[0].mesh.vertices), np.asarray(self.slabs[0].mesh.faces))
+            shape = lightened(part, space, cores, lattice, drills, self.bodies)
+        else:
+            # The space is the part's inner offset less the part beyond it, cut with the lattice in one boolean.
+            space = self.inner
+            beyond = faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
+            shape = lightened(part, space, cores, lattice, drills, self.bodies, beyond)
+        return shape, [*cores, space, part]
 
     def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> trimesh.Trimesh:
         """The lattice mesh with its skins, float32-safe."""
