@@ -27,7 +27,9 @@ from .surface.distance import closest_points
 from .surface.topology import Surface, edge_table
 
 # A column whose tip lies closer to the surface than this share of its length stands at a crease (the
-# surface turns by more than 30 degrees there).
+# surface turns by more than 30 degrees there). It runs along the bisector, longer than it is deep (by √2
+# at a right-angled convex edge), and its length would carry the points refined beside it past the offset
+# plane and fold the slab: its tip's distance from the surface is its depth.
 CREASE_COS = float(np.cos(np.radians(15.0)))
 
 
@@ -313,15 +315,22 @@ def slab_mesh(
 
     def at(depth: float) -> np.ndarray:
         # Surface nodes keep their columns exactly, so the cells and the skins agree there. A point that
-        # refinement adds starts where the columns' tips interpolate to, moved as far as projecting it onto
-        # the surface moved it, so it stays on the offset plane of a flat face next to a crease. It is then
-        # pushed to the columns' interpolated depth, clear of the rest of the surface, as the layers' offset is.
+        # refinement adds is offset from the surface point under it by the columns' interpolated length, as
+        # the layers' offset is. Beside a crease it starts instead where the columns' tips interpolate to,
+        # moved as far as projecting it onto the surface moved it, which keeps it on the offset plane of a
+        # flat face. Either is then pushed to its depth, clear of the rest of the surface.
         col = along_columns(base, layers, offset, depth)
         if refined.normals is None:
             return col
-        q = W @ col + (refined.projected - W @ base)
+        length = np.linalg.norm(col - base, axis=1)
+        dist = closest_points(surface, col)[0]
+        crease = dist < CREASE_COS * length
+        near = (W @ crease.astype(float)) > 0
+        target = W @ np.where(crease, dist, length)
+        q = refined.projected + target[:, None] * refined.normals
+        q[near] = (W @ col + (refined.projected - W @ base))[near]
         q[:nb] = col
-        return _pushed(surface, q, W @ _column_depth(surface, base, col), nb)
+        return _pushed(surface, q, target, nb)
 
     lo = at(depth_from)
     n = len(lo)
@@ -332,19 +341,6 @@ def slab_mesh(
         v = np.vstack([lo, hi])
         f = np.concatenate([faces[:, ::-1], faces + n, _walls(faces, n)])
     return trimesh.Trimesh(v, f, process=False)
-
-
-def _column_depth(surface: Surface, base: np.ndarray, col: np.ndarray) -> np.ndarray:
-    """(n,) float: how deep each column's tip lies: its length, or its distance from the surface at a crease.
-
-    A column at a convex edge runs along the bisector, longer than its depth (by √2 at a right angle);
-    its length would push the points refined beside it past the offset plane and fold the slab. Its tip's
-    distance from the surface is its depth there. Elsewhere the length is kept: on a coarse tessellation of
-    a smooth surface the tips lie a little closer to the chords than the layer's depth.
-    """
-    length = np.linalg.norm(col - base, axis=1)
-    dist = closest_points(surface, col)[0]
-    return np.where(dist < CREASE_COS * length, dist, length)
 
 
 def _pushed(surface: Surface, q: np.ndarray, length: np.ndarray, keep: int, rounds: int = 8) -> np.ndarray:
