@@ -259,8 +259,8 @@ class Skinned:
         except CadError as exc:
             # OCCT's one boolean of the whole lattice with its skins; the mesh engine does not depend on it.
             raise InputError(
-                f"the lattice with its skins did not come out as one valid B-rep solid ({exc}): the CAD kernel's cut of "
-                "the lattice's space fails on this part; --stl-only writes it as a watertight STL and 3MF without the B-rep"
+                f"the lattice with its skins did not come out as one valid B-rep solid ({exc}): the CAD kernel's boolean "
+                "of the lattice with its skins fails on this part; --stl-only writes it as a watertight STL and 3MF without the B-rep"
             ) from None
         self.skin_faces = sum(face_count(s) for s in solids)
         shape = readable(shape)

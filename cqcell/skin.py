@@ -312,6 +312,8 @@ def slab_mesh(
         Wound outwards: the face at ``depth_from`` faces the surface side.
     """
     faces, W, nb = refined.faces, refined.weights, len(base)
+    # How far projecting onto the surface moved each refined point (the same at every depth).
+    moved = None if refined.normals is None else refined.projected - W @ base
 
     def at(depth: float) -> np.ndarray:
         # Surface nodes keep their columns exactly, so the cells and the skins agree there. A point that
@@ -328,7 +330,7 @@ def slab_mesh(
         near = (W @ crease.astype(float)) > 0
         target = W @ np.where(crease, dist, length)
         q = refined.projected + target[:, None] * refined.normals
-        q[near] = (W @ col + (refined.projected - W @ base))[near]
+        q[near] = (W @ col + moved)[near]
         q[:nb] = col
         return _pushed(surface, q, target, nb)
 

@@ -131,17 +131,25 @@ def test_slab_of_a_curved_surface_follows_it_and_is_closed():
     assert along_columns(pts, layers, 3.0, 1.5) == pytest.approx(pts + 1.5 * inward)
 
 
-def test_slab_points_refined_on_a_crease_stay_inside_a_box():
-    """Midpoints on a box's edges, offset along one face's normal, slide along the other face; they must end inside."""
+def _box_slab(splits: int) -> tuple[np.ndarray, trimesh.Trimesh]:
+    """Half sizes (3,) of a 4 x 3 x 2 box, and its slab between depths 0.2 and 0.4, refined ``splits`` times.
+
+    Every node's column leaves every face it lies on, so a column at an edge or a corner runs along the bisector.
+    """
     a = np.array([2.0, 1.5, 1.0])
     box = trimesh.creation.box(2 * a).subdivide()
     pts, faces = np.asarray(box.vertices), np.asarray(box.faces)
     surf = Surface(pts, faces[:, ::-1])  # wound towards the layer, inwards
     on = np.abs(np.abs(pts) - a) < 1e-9  # the faces each node lies on
     offset = 0.5
-    layers = [pts - offset * np.sign(pts) * on]  # offset from every face the node lies on
-    refined = refine(surf, pts, [faces[:, ::-1]], -1.0, most=1)  # one split, whatever the chord error
-    slab = slab_mesh(surf, refined, pts, layers, offset, 0.2, 0.4)
+    layers = [pts - offset * np.sign(pts) * on]
+    refined = refine(surf, pts, [faces[:, ::-1]], -1.0, most=splits)  # split whatever the chord error
+    return a, slab_mesh(surf, refined, pts, layers, offset, 0.2, 0.4)
+
+
+def test_slab_points_refined_on_a_crease_stay_inside_a_box():
+    """Midpoints on a box's edges, offset along one face's normal, slide along the other face; they must end inside."""
+    a, slab = _box_slab(1)
     v = np.asarray(slab.vertices)
     assert slab.is_watertight
     # Distance from the box's boundary: every vertex at least the slab's near depth inside it.
@@ -150,15 +158,7 @@ def test_slab_points_refined_on_a_crease_stay_inside_a_box():
 
 def test_slab_of_a_box_between_two_depths_is_the_box_shrunk_by_each():
     """Refined points next to a box's edges stay on the offset planes: the slab is exactly the box shrunk by 0.2 less the box shrunk by 0.4."""
-    a = np.array([2.0, 1.5, 1.0])
-    box = trimesh.creation.box(2 * a).subdivide()
-    pts, faces = np.asarray(box.vertices), np.asarray(box.faces)
-    surf = Surface(pts, faces[:, ::-1])
-    on = np.abs(np.abs(pts) - a) < 1e-9
-    offset = 0.5
-    layers = [pts - offset * np.sign(pts) * on]
-    refined = refine(surf, pts, [faces[:, ::-1]], -1.0, most=2)
-    slab = slab_mesh(surf, refined, pts, layers, offset, 0.2, 0.4)
+    a, slab = _box_slab(2)
     v = np.asarray(slab.vertices)
     n = len(v) // 2
     # Each face's vertices at their own depth from the box's boundary, and the volume between the two shrunk boxes.
