@@ -687,10 +687,10 @@ def write_outputs(
             log.info("%s was written again with parameter curves: without them it did not re-import valid", step_name)
         res.report.setdefault("brep", {})["step_reimport"] = chk
         if not chk["ok"]:
-            from .errors import ExportError
-
-            raise ExportError(
-                f"{step_name} did not re-import as {res.report['lattice']['pieces']} valid solid(s) of the same volume ({chk})"
+            # The kernel's own round trip; the mesh outputs do not depend on it, and nothing is written yet.
+            raise InputError(
+                f"{step_name} did not re-import as {res.report['lattice']['pieces']} valid solid(s) of the same volume ({chk}): "
+                "the CAD kernel's STEP round trip fails on this lattice; --stl-only writes the STL and 3MF without the STEP"
             )
     if engine is not None:
         res.report["memory_peak_mb"] = engine.peak_memory_mb()
