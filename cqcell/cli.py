@@ -134,6 +134,12 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         "--drain-holes", type=float, metavar="D", help="closed part with --skin: drill holes of diameter D at the lowest points"
     )
     sk.add_argument("--drain-count", type=int, metavar="N", help="how many drain holes (default 2)")
+    sk.add_argument(
+        "--skin-time-limit",
+        type=float,
+        metavar="S",
+        help="seconds the CAD kernel may take to join the lattice with its skins (default 20 times the lattice's B-rep, at least 60)",
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files appear only when the run succeeds)")
     out.add_argument("--units", choices=[e.value for e in Units], help="length unit written to STEP and 3MF (default mm)")
@@ -254,6 +260,7 @@ _FLAG_TO_FIELD = {
     "core": "core",
     "drain_holes": "drain_holes",
     "drain_count": "drain_count",
+    "skin_time_limit": "skin_time_limit",
 }
 
 

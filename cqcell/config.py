@@ -183,6 +183,10 @@ class Config:
         enclosed spaces of a closed part with a skin, through every skin.
     drain_count : int
         How many drain holes.
+    skin_time_limit : float or None
+        Seconds the CAD kernel's boolean of the lattice with its skins may
+        take before the run stops with an error; None (default): 20 times
+        the lattice's own B-rep, and at least a minute.
     """
 
     cell_size: float = 0.0
@@ -228,6 +232,7 @@ class Config:
     core: Core | None = None
     drain_holes: float | None = None
     drain_count: int = 2
+    skin_time_limit: float | None = None
 
     def __post_init__(self) -> None:
         for name, enum_type in _ENUM_FIELDS.items():
@@ -270,7 +275,7 @@ class Config:
             raise InputError("--segments must be at least 6")
         if self.workers is not None and self.workers < 1:
             raise InputError("--workers must be at least 1")
-        for name in ("skin", "inner_skin", "drain_holes"):
+        for name in ("skin", "inner_skin", "drain_holes", "skin_time_limit"):
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise InputError(f"--{name.replace('_', '-')} must be positive (got {value:g}); leave it out for none")

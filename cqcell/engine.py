@@ -260,14 +260,33 @@ class Pending:
     def __init__(self, client, future) -> None:
         self._client, self._future = client, future
 
-    def result(self):
+    def result(self, timeout: float | None = None):
+        """The task's result; after ``timeout`` seconds (a task on a worker only), :class:`TimeoutError`.
+
+        A task that runs past its ``timeout`` is stopped with its worker:
+        OCCT cannot be interrupted, so the worker process is restarted.
+        """
         if self._client is None:
             return self._future()
         try:
-            return _result(self._future)
+            return _result(self._future, timeout)
+        except TimeoutError:
+            self.stop()
+            raise
         except BaseException:
             self.cancel()
             raise
+
+    def stop(self) -> None:
+        """Cancel the task and restart the worker that runs it, which ends a call that cannot be interrupted."""
+        if self._client is None:
+            return
+        key = self._future.key
+        with contextlib.suppress(Exception):
+            running = [w for w, keys in self._client.processing().items() if key in keys]
+            self._client.cancel([self._future], force=True)
+            if running:
+                self._client.restart_workers(running, timeout=60, raise_for_error=False)
 
     def cancel(self) -> None:
         if self._client is not None:
@@ -281,11 +300,11 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KB on Linux
 
 
-def _result(fut):
+def _result(fut, timeout: float | None = None):
     """A task's result; a worker that died (out of memory, killed) becomes a :class:`CadError`."""
     from distributed import KilledWorker
 
     try:
-        return fut.result()
+        return fut.result(timeout=timeout)
     except KilledWorker as exc:
         raise CadError(f"a dask worker died while running {fut.key} ({exc}); it may have run out of memory") from None

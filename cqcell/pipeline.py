@@ -434,7 +434,8 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
         if skinned is not None:
             with _timed(report, "brep_skins"):
-                fused = skinned.brep(fused)
+                limit = _skin_time_limit(cfg, report["timings_s"]["brep"])
+                fused = skinned.brep(fused, engine, limit, limit_given=cfg.skin_time_limit is not None)
         res.solid = fused
         report["brep"] = {
             "volume": fused.volume,
@@ -525,6 +526,18 @@ def _trim_plan(res: Result, layout):
         plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, surface, tuple(kinds))
     res.report["trim"] |= plan.stats | {"at": kinds}
     return plan
+
+
+#: The skins' boolean may take this many times the lattice's own B-rep (the lightened box took 4-9 times), and at least SKIN_TIME_FLOOR s.
+SKIN_TIME_FACTOR = 20.0
+SKIN_TIME_FLOOR = 60.0
+
+
+def _skin_time_limit(cfg: Config, lattice_seconds: float) -> float:
+    """Seconds the skins' boolean may run: the user's ``skin_time_limit``, else a multiple of the lattice's B-rep time."""
+    if cfg.skin_time_limit is not None:
+        return float(cfg.skin_time_limit)
+    return max(SKIN_TIME_FLOOR, SKIN_TIME_FACTOR * lattice_seconds)
 
 
 def _preview(g, node_radius, skinned, units: str):

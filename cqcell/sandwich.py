@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from dataclasses import replace as dataclasses_replace
 
 import manifold3d as m3
 import numpy as np
@@ -247,26 +248,59 @@ class Skinned:
     inner: object | None = None  # the part's inner offset (TopoDS_Shape): the skin's inner face, where it exists
     inner_faces: str = "faceted"  # "cad" with ``inner``; otherwise why not, for the report
 
-    def brep(self, fused):
-        """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes."""
-        import dataclasses
+    def brep(self, fused, engine=None, limit: float | None = None, limit_given: bool = False):
+        """The fused lattice (:class:`cqcell.cad.fuse.FuseResult`) with its skins and drain holes.
 
-        from .cad.skin import face_count, readable
+        With an ``engine`` that has workers, the boolean runs as a task and
+        is stopped after ``limit`` seconds: OCCT's boolean can run for hours
+        on some parts, and cannot be interrupted in this process.
+        ``limit_given`` says the user chose it, for the error's advice.
+        """
+        from .cad.skin import readable
         from .cad.solids import volume
 
         try:
-            shape, solids = self._joined(fused.shape)
+            if engine is None or engine.serial:
+                shape, self.skin_faces = self._joined(fused.shape)
+            else:
+                shape, self.skin_faces = self._joined_on(engine, fused.shape, limit, limit_given)
         except CadError as exc:
             # OCCT's one boolean of the whole lattice with its skins; the mesh engine does not depend on it.
             raise InputError(
                 f"the lattice with its skins did not come out as one valid B-rep solid ({exc}): the CAD kernel's boolean "
                 "of the lattice with its skins fails on this part; --stl-only writes it as a watertight STL and 3MF without the B-rep"
             ) from None
-        self.skin_faces = sum(face_count(s) for s in solids)
         shape = readable(shape)
-        return dataclasses.replace(fused, shape=shape, volume=volume(shape))
+        return dataclasses_replace(fused, shape=shape, volume=volume(shape))
+
+    def _joined_on(self, engine, lattice, limit: float | None, limit_given: bool):
+        """:meth:`_joined` as an ``engine`` task, stopped after ``limit`` seconds."""
+        from .cad.tasks import from_bytes, to_bytes
+
+        portable = dataclasses_replace(
+            self,
+            cad_part=None if self.cad_part is None else to_bytes(self.cad_part),
+            inner=None if self.inner is None else to_bytes(self.inner),
+        )
+        pending = engine.submit(joined_task, portable, to_bytes(lattice))
+        try:
+            data, faces = pending.result(timeout=limit)
+        except TimeoutError:
+            longer = f"a --skin-time-limit above {limit:g}" if limit_given else "--skin-time-limit S"
+            raise InputError(
+                f"the CAD kernel's boolean of the lattice with its skins ran past {limit:g} s on this part and was stopped; "
+                f"--stl-only writes it as a watertight STL and 3MF without the B-rep, or {longer} lets the kernel run longer"
+            ) from None
+        return from_bytes(data), faces
 
     def _joined(self, lattice):
+        """The lattice (TopoDS_Shape) with the skins, and the count of the skins' faces."""
+        shape, solids = self._joined_solids(lattice)
+        from .cad.skin import face_count
+
+        return shape, sum(face_count(s) for s in solids)
+
+    def _joined_solids(self, lattice):
         """The lattice (TopoDS_Shape) with the skins, and the skins' solids."""
         from .cad.skin import drill, faceted_solid, lightened, with_skins
 
@@ -335,6 +369,19 @@ def _part(res) -> trimesh.Trimesh:
     s = res.surface
     mesh = trimesh.Trimesh(s.vertices, s.faces, process=False)
     return mesh if mesh.volume > 0 else trimesh.Trimesh(s.vertices, s.faces[:, ::-1], process=False)
+
+
+def joined_task(skinned: Skinned, lattice: bytes) -> tuple[bytes, int]:
+    """Worker task: :meth:`Skinned._joined` of a lattice's BRep bytes, with CAD shapes sent as BRep bytes too."""
+    from .cad.tasks import from_bytes, to_bytes
+
+    here = dataclasses_replace(
+        skinned,
+        cad_part=None if skinned.cad_part is None else from_bytes(skinned.cad_part),
+        inner=None if skinned.inner is None else from_bytes(skinned.inner),
+    )
+    shape, faces = here._joined(from_bytes(lattice))
+    return to_bytes(shape), faces
 
 
 def prepare(res) -> Skinned:

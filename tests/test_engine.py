@@ -244,3 +244,17 @@ def test_a_step_that_needs_its_parameter_curves_is_written_with_them(cylinder, t
     from cqcell.cad.export import check_step
 
     assert check_step(out / "lattice.step", chk["volume"])["ok"]
+
+
+def test_a_task_past_its_time_limit_is_stopped_with_its_worker_and_the_engine_goes_on():
+    # time.sleep in a worker thread cannot be cancelled, like an OCCT boolean: only restarting the worker ends it.
+    with Engine(workers=2) as engine:
+        pid = engine.submit(os.getpid).result()
+        started = time.monotonic()
+        pending = engine.submit(time.sleep, 600)
+        with pytest.raises(TimeoutError):
+            pending.result(timeout=2)
+        assert time.monotonic() - started < 90
+        assert engine.submit(sum, [1, 2, 3]).result(timeout=60) == 6
+        pids = set(engine.client().run(os.getpid).values())
+    assert len(pids) == 2 and os.getpid() not in pids and pid != os.getpid()

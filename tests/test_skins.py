@@ -206,6 +206,19 @@ def lightened(tmp_path_factory):
     return run(str(step), cfg, tmp / "out", figures=False), box.val().Volume()
 
 
+def test_a_skins_boolean_past_its_time_limit_stops_the_run_with_exit_2(tmp_path, cli, capsys):
+    import cadquery as cq
+
+    step = tmp_path / "box.step"
+    cq.exporters.export(cq.Workplane("XY").box(40, 30, 20).edges().fillet(5), str(step))
+    args = ["run", step, "--cell-size", 8, "--offset", 4, "--skin", T, "--drain-holes", 2, "--strut-diameter", 0.6, "--out", tmp_path / "o", "-q"]
+    status = cli(*args, "--skin-time-limit", 0.5)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and err[0].startswith("error:"), err
+    assert "ran past 0.5 s" in err[0] and "--stl-only" in err[0] and "a --skin-time-limit above 0.5" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
 def _rounded_box(a: float, b: float, c: float, r: float) -> float:
     """Volume of an a x b x c box whose edges are rounded with radius r (a box swept by a ball)."""
     x, y, z = a - 2 * r, b - 2 * r, c - 2 * r
