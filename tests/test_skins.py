@@ -211,8 +211,8 @@ def test_a_skins_boolean_past_its_time_limit_stops_the_run_with_exit_2(tmp_path,
 
     step = tmp_path / "box.step"
     cq.exporters.export(cq.Workplane("XY").box(40, 30, 20).edges().fillet(5), str(step))
-    args = ["run", step, "--cell-size", 8, "--offset", 4, "--skin", T, "--drain-holes", 2, "--strut-diameter", 0.6, "--out", tmp_path / "o", "-q"]
-    status = cli(*args, "--skin-time-limit", 0.5)
+    args = ["--cell-size", 8, "--offset", 4, "--skin", T, "--drain-holes", 2, "--strut-diameter", 0.6, "--skin-time-limit", 0.5]
+    status = cli("run", step, *args, "--out", tmp_path / "o", "-q")
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and err[0].startswith("error:"), err
     assert "ran past 0.5 s" in err[0] and "--stl-only" in err[0] and "a --skin-time-limit above 0.5" in err[0]
