@@ -138,7 +138,7 @@ def _add_job_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         "--skin-time-limit",
         type=float,
         metavar="S",
-        help="seconds the CAD kernel may take to join the lattice with its skins (default 20 times the lattice's B-rep, at least 60)",
+        help="seconds the CAD kernel may take to join the lattice with its skins (default 10 times the lattice's B-rep, at least 120)",
     )
     out = p.add_argument_group("output")
     out.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files appear only when the run succeeds)")

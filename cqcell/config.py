@@ -185,8 +185,8 @@ class Config:
         How many drain holes.
     skin_time_limit : float or None
         Seconds the CAD kernel's boolean of the lattice with its skins may
-        take before the run stops with an error; None (default): 20 times
-        the lattice's own B-rep, and at least a minute.
+        take before the run stops with an error; None (default): 10 times
+        the lattice's own B-rep, and at least two minutes.
     """
 
     cell_size: float = 0.0

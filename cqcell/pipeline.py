@@ -528,9 +528,10 @@ def _trim_plan(res: Result, layout):
     return plan
 
 
-#: The skins' boolean may take this many times the lattice's own B-rep (the lightened box took 4-9 times), and at least SKIN_TIME_FLOOR s.
-SKIN_TIME_FACTOR = 20.0
-SKIN_TIME_FLOOR = 60.0
+#: The skins' boolean may take this many times the lattice's own B-rep, and at least SKIN_TIME_FLOOR s. The lightened
+#: box of the benchmarks takes 4 (STEP) to 9 (STL) times; a plate with holes that OCCT never finishes is stopped at 10.
+SKIN_TIME_FACTOR = 10.0
+SKIN_TIME_FLOOR = 120.0
 
 
 def _skin_time_limit(cfg: Config, lattice_seconds: float) -> float:

@@ -282,13 +282,15 @@ class Skinned:
             cad_part=None if self.cad_part is None else to_bytes(self.cad_part),
             inner=None if self.inner is None else to_bytes(self.inner),
         )
-        pending = engine.submit(joined_task, portable, to_bytes(lattice))
+        # Scattered, not sent in the task itself: a graph of tens of MB makes dask warn on the user's terminal.
+        pending = engine.submit(joined_task, engine.share(portable), engine.share(to_bytes(lattice)))
         try:
             data, faces = pending.result(timeout=limit)
         except TimeoutError:
-            longer = f"a --skin-time-limit above {limit:g}" if limit_given else "--skin-time-limit S"
+            shown = f"{limit:.0f}" if limit >= 10 else f"{limit:g}"
+            longer = f"a --skin-time-limit above {shown}" if limit_given else "--skin-time-limit S"
             raise InputError(
-                f"the CAD kernel's boolean of the lattice with its skins ran past {limit:g} s on this part and was stopped; "
+                f"the CAD kernel's boolean of the lattice with its skins ran past {shown} s on this part and was stopped; "
                 f"--stl-only writes it as a watertight STL and 3MF without the B-rep, or {longer} lets the kernel run longer"
             ) from None
         return from_bytes(data), faces
