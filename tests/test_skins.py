@@ -347,3 +347,22 @@ def test_drain_holes_are_refused_on_an_open_surface(tmp_path, cli, capsys):
     status = cli("run", stl, "--cell-size", 6, "--offset", 6, "--skin", 1, "--drain-holes", 2, "--out", tmp_path / "o", "-q")
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and err[0].startswith("error: --drain-holes drains")
+
+
+@pytest.mark.skipif(shutil.which("admesh") is None, reason="admesh is not installed (apt-get install admesh)")
+def test_a_plate_with_bolt_holes_inside_its_skin_is_one_part_that_admesh_leaves_alone(tmp_path):
+    import cadquery as cq
+
+    # Near the holes the lattice's space meets itself in coplanar sheets; float32 used to join their vertex copies.
+    plate = (
+        cq.Workplane().box(80, 50, 8).edges("|Z").fillet(4).faces(">Z").workplane().rect(60, 30, forConstruction=True).vertices().hole(6)
+    )
+    step = tmp_path / "plate.step"
+    cq.exporters.export(plate, str(step))
+    cfg = Config(cell_size=5, offset=2.5, skin=T, drain_holes=2.0, stl_only=True)
+    res = run(str(step), cfg, tmp_path / "out", figures=False)
+    assert res.report["stl"]["ok"]
+    fields = admesh_fields(tmp_path / "out" / "lattice.stl")
+    assert fields["Number of parts"] == "1"
+    for name in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Backwards edges", "Normals fixed"):
+        assert fields[name] == "0", name

@@ -27,6 +27,7 @@ from ..geometry import cross_rows, faces_touching, flip_flat_corners, gather, ro
 from ..truss.hubs import HubLayout
 from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames, trimmed_manifold
 from .three_mf import write_3mf
+from .twins import float32_twins, separate_twins
 
 log = logging.getLogger(__name__)
 
@@ -333,12 +334,17 @@ def clean_mesh(man: m3.Manifold, length: float) -> trimesh.Trimesh:
 
 
 def _float32_safe(v: np.ndarray, f: np.ndarray, length: float, region: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Collapse needles (edges under 1e-4 of the strut length), then flip caps: no facet whose float32 normal is ill-conditioned.
+    """Collapse needles (edges under 1e-4 of the strut length), flip caps, part float32 twins (:mod:`.twins`).
+
+    Afterwards no facet's float32 normal is ill-conditioned, and no two vertices share a float32 position.
 
     ``region`` (f,) bool limits the search to the faces that can have them.
     """
     v, f, _, region = collapse_short_edges(v, f, 1e-4 * length, region)
     f, _ = flip_caps(v, f, region=region)
+    v, moved = separate_twins(v, f, length)
+    if moved:
+        log.info("moved %d vertex copies apart that float32 would have joined (sheets of the union that touch)", moved)
     return v, f
 
 
@@ -358,14 +364,18 @@ def _run_lengths(keys: np.ndarray) -> np.ndarray:
 def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     """Edge use, winding, bodies, volume and degenerate faces of a triangle mesh.
 
-    Written with sorted integer edge keys so that it stays linear-time at
-    millions of triangles. Winding is consistent when no directed edge
+    Edges are counted as a reader of the file sees them, with vertices of
+    equal float32 coordinates joined. Written with sorted integer edge keys
+    so that it stays linear-time at millions of triangles. Winding is consistent when no directed edge
     occurs twice (two neighbours traversing their edge the same way). Degenerate faces are counted after
     rounding to float32, as an STL stores them.
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     nv = len(v)
+    rep = float32_twins(v)
+    if (rep != np.arange(nv)).any():
+        f = rep[f]  # the file's topology: a reader joins vertices with equal float32 coordinates
     # Edge keys are built and sorted in place, one at a time: at millions of triangles each is 24 bytes a face.
     a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
     key = np.minimum(a, b) * nv
