@@ -299,7 +299,10 @@ def hull_faces(items: list[tuple[np.ndarray, int, np.ndarray]], segments: int) -
     for local, j, centre in items:
         label = np.r_[np.repeat(np.arange(j), n), np.full(len(local) - j * n, -1)]
         try:
-            tri = ConvexHull(local).simplices
+            # Joggled ("QJ"): every point lies on the hull, and merging the rings' coplanar facets took half of
+            # qhull's time (10,000 struts: 2.5 s against 5.1 s, the same triangle counts). The joggle is seeded alike
+            # in every run, so the mesh stays the same; the caps are found from the labels, not from merged facets.
+            tri = ConvexHull(local, qhull_options="QJ").simplices
         except QhullError:
             out.append(None)
             continue
