@@ -275,7 +275,12 @@ class Config:
             raise InputError("--segments must be at least 6")
         if self.workers is not None and self.workers < 1:
             raise InputError("--workers must be at least 1")
-        for name in ("skin", "inner_skin", "drain_holes", "skin_time_limit"):
+        if self.skin_time_limit is not None and not self.skin_time_limit > 0:
+            raise InputError(
+                f"--skin-time-limit must be a positive number of seconds (got {self.skin_time_limit:g}); "
+                "leave it out for 10 times the lattice's B-rep"
+            )
+        for name in ("skin", "inner_skin", "drain_holes"):
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise InputError(f"--{name.replace('_', '-')} must be positive (got {value:g}); leave it out for none")

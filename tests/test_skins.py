@@ -98,6 +98,14 @@ def test_a_skin_thinner_than_half_a_strut_is_refused(tmp_path, cli, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_a_skin_time_limit_that_is_not_positive_is_refused(tmp_path, cli, capsys):
+    stl = write_binary_stl(tmp_path / "p.stl", grid_tris(4, 4, 6.0))
+    status = cli("run", stl, "--cell-size", 6, "--offset", 6, "--skin", 1, "--skin-time-limit", 0, "--out", tmp_path / "o", "-q")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and err[0].startswith("error: --skin-time-limit must be a positive number of seconds")
+    assert "leave it out for 10 times" in err[0] and not (tmp_path / "o").exists()
+
+
 def test_core_is_refused_on_an_open_surface(tmp_path, cli, capsys):
     stl = write_binary_stl(tmp_path / "p.stl", grid_tris(4, 4, 6.0))
     status = cli("run", stl, "--cell-size", 6, "--offset", 6, "--skin", 1, "--core", "hollow", "--out", tmp_path / "o", "-q")
