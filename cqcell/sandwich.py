@@ -30,6 +30,8 @@ log = logging.getLogger(__name__)
 FACE_TOLERANCE = 0.1
 #: How far inside a skin's outer face a node sphere stays, as a fraction of the skin.
 NODE_MARGIN = 0.1
+#: Voids of the skinned mesh below this fraction of a strut length cubed are slivers, and filled.
+SLIVER_VOID = 1e-3
 
 
 @dataclass(eq=False)
@@ -323,10 +325,25 @@ class Skinned:
         return shape, [*cores, space, part]
 
     def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> trimesh.Trimesh:
-        """The lattice mesh with its skins, float32-safe."""
-        from .mesh_out.stl import clean_mesh
+        """The lattice mesh with its skins, float32-safe, without sliver voids.
 
-        return clean_mesh(skinned_mesh(lattice, self, segments), length)
+        Where the lattice's space reaches into a part's corners and edges,
+        the union can leave slivers of it closed off from the rest: voids of
+        a few triangles and next to no volume, each a part of its own to a
+        slicer. They are filled; a closed space the size of a cell is not.
+        """
+        from .mesh_out.stl import clean_mesh, without_cavity_shells
+
+        mesh = clean_mesh(skinned_mesh(lattice, self, segments), length)
+        filled, largest, voids = without_cavity_shells(mesh, SLIVER_VOID * length**3)
+        if voids:
+            log.warning(
+                "filled %d sliver void(s) of the lattice's space, of up to %.3g across, that the skins closed off in the "
+                "part's corners and edges, so that no powder or resin is trapped there",
+                voids,
+                largest,
+            )
+        return filled
 
     def part_volume(self) -> float:
         """The closed part's volume: its CAD solids' where the skin keeps their faces, else its mesh's."""

@@ -316,13 +316,18 @@ def test_voids_the_lattice_encloses_are_filled_in_the_stl_and_the_step():
     hollow = trimesh.util.concatenate([outer, inner])
     c = check_mesh(hollow)
     assert c.watertight and c.bodies == 1 and c.cavities == 1 and c.volume == pytest.approx(64.0 - 2.0)
-    filled, largest = without_cavity_shells(hollow)
+    filled, largest, voids = without_cavity_shells(hollow)
     c = check_mesh(filled)
-    assert c.ok and c.cavities == 0 and c.volume == pytest.approx(64.0) and largest == pytest.approx(2.0)
+    assert c.ok and c.cavities == 0 and c.volume == pytest.approx(64.0) and largest == pytest.approx(2.0) and voids == 1
+    # Below a volume: a void of 2 stays when only voids under 1.5 go, and goes under 2.5.
+    kept, _, voids = without_cavity_shells(hollow, max_volume=1.5)
+    assert voids == 0 and check_mesh(kept).cavities == 1
+    _, _, voids = without_cavity_shells(hollow, max_volume=2.5)
+    assert voids == 1
     # Two bodies, one hollow: only the void goes.
     other = trimesh.creation.box((1.0, 1.0, 1.0))
     other.apply_translation([10.0, 0, 0])
-    filled, _ = without_cavity_shells(trimesh.util.concatenate([hollow, other]))
+    filled, _, _ = without_cavity_shells(trimesh.util.concatenate([hollow, other]))
     c = check_mesh(filled, 2)
     assert c.ok and c.bodies == 2 and c.volume == pytest.approx(65.0)
 

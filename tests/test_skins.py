@@ -357,19 +357,32 @@ def test_drain_holes_are_refused_on_an_open_surface(tmp_path, cli, capsys):
     assert status == 2 and len(err) == 1 and err[0].startswith("error: --drain-holes drains")
 
 
-@pytest.mark.skipif(shutil.which("admesh") is None, reason="admesh is not installed (apt-get install admesh)")
-def test_a_plate_with_bolt_holes_inside_its_skin_is_one_part_that_admesh_leaves_alone(tmp_path):
+def _plate_with_bolt_holes():
+    # Near the holes the lattice's space meets itself in coplanar sheets; float32 used to join their vertex copies.
     import cadquery as cq
 
-    # Near the holes the lattice's space meets itself in coplanar sheets; float32 used to join their vertex copies.
-    plate = (
-        cq.Workplane().box(80, 50, 8).edges("|Z").fillet(4).faces(">Z").workplane().rect(60, 30, forConstruction=True).vertices().hole(6)
-    )
-    step = tmp_path / "plate.step"
-    cq.exporters.export(plate, str(step))
+    return cq.Workplane().box(80, 50, 8).edges("|Z").fillet(4).faces(">Z").workplane().rect(60, 30, forConstruction=True).vertices().hole(6)
+
+
+def _filleted_bracket_with_holes():
+    # In its corners the union closed off 18 slivers of the lattice's space: 19 parts to admesh.
+    import cadquery as cq
+
+    outline = [(0, 0), (60, 0), (60, 8), (8, 8), (8, 40), (0, 40)]
+    bracket = cq.Workplane("XZ").polyline(outline).close().extrude(-30).edges("|Y").fillet(2)
+    return bracket.faces("<Z").workplane(centerOption="CenterOfBoundBox").pushPoints([(15, 0), (-15, 0)]).hole(6)
+
+
+@pytest.mark.skipif(shutil.which("admesh") is None, reason="admesh is not installed (apt-get install admesh)")
+@pytest.mark.parametrize("make", [_plate_with_bolt_holes, _filleted_bracket_with_holes], ids=["plate", "bracket"])
+def test_a_cad_part_inside_its_skin_is_one_part_that_admesh_leaves_alone(tmp_path, make):
+    import cadquery as cq
+
+    step = tmp_path / "part.step"
+    cq.exporters.export(make(), str(step))
     cfg = Config(cell_size=5, offset=2.5, skin=T, drain_holes=2.0, stl_only=True)
     res = run(str(step), cfg, tmp_path / "out", figures=False)
-    assert res.report["stl"]["ok"]
+    assert res.report["stl"]["ok"] and res.report["stl"]["cavities"] == 0
     fields = admesh_fields(tmp_path / "out" / "lattice.stl")
     assert fields["Number of parts"] == "1"
     for name in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Backwards edges", "Normals fixed"):

@@ -115,7 +115,7 @@ def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) ->
     """The mesh without its cavity shells (voids enclosed by the lattice), checked again; ``info`` gains the count."""
     if not check.cavities:
         return mesh, info | {"check": check, "cavities_filled": 0}
-    filled, largest = without_cavity_shells(mesh)
+    filled, largest, _ = without_cavity_shells(mesh)
     again = check_mesh(filled, bodies)
     if not again.ok or again.cavities:
         return mesh, info | {"check": check, "cavities_filled": 0}
@@ -141,25 +141,28 @@ def _shells(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndar
     return label[f[:, 0]], signed
 
 
-def without_cavity_shells(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, float]:
-    """The mesh without the shells wound inwards (negative volume), and the largest extent among them.
+def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> tuple[trimesh.Trimesh, float, int]:
+    """The mesh without the shells wound inwards (negative volume), the largest extent among them, and their count.
 
-    Such a shell bounds a void inside the solid; leaving it out makes the void solid.
+    Such a shell bounds a void inside the solid; leaving it out makes the
+    void solid. With ``max_volume``, only voids smaller than that go.
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     shell, signed = _shells(v, f)
-    inward = np.bincount(shell, weights=signed, minlength=len(v)) < 0
+    enclosed = np.bincount(shell, weights=signed, minlength=len(v))
+    inward = (enclosed < 0) & (-enclosed < max_volume)
     drop = inward[shell]
     largest = 0.0
-    for s in np.unique(shell[drop]).tolist():
+    dropped = np.unique(shell[drop]).tolist()
+    for s in dropped:
         pts = v[np.unique(f[shell == s])]
         largest = max(largest, float(np.ptp(pts, axis=0).max()))
     keep = f[~drop]
     used = np.unique(keep)
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return trimesh.Trimesh(v[used], remap[keep], process=False), largest
+    return trimesh.Trimesh(v[used], remap[keep], process=False), largest, len(dropped)
 
 
 def lattice_manifold(
