@@ -485,6 +485,12 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         with _timed(report, "stl_skins"):
             mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
         check = check_mesh(mesh, pieces)
+        if check.cavities and len(skinned.holes):
+            log.warning(
+                "%d closed pocket(s) of the lattice's space are cut off from the rest, where the drain holes do not reach; "
+                "powder or resin stays trapped there",
+                check.cavities,
+            )
         report["skins"] = skinned.report(lattice_mesh_volume, check.volume, cfg.material, cfg.units.value)
     report["stl"] = check.as_dict() | {"triangles": int(len(mesh.faces))} | how
     res.stl_check = check

@@ -394,6 +394,8 @@ def drain_points(floor: np.ndarray, count: int, band: float) -> np.ndarray:
     mid = low[:, :2].mean(axis=0)
     reach = np.linalg.norm(low[:, :2] - mid, axis=1)
     inner = low[reach <= 0.5 * reach.max() + 1e-12]
+    if not len(inner):
+        inner = low  # a ring-shaped floor (a torus lying flat): no point lies near its middle, and any on it will do
     picked = [inner[int(np.argmin(np.linalg.norm(inner[:, :2] - mid, axis=1)))]]
     while len(picked) < count:
         gap = np.min([np.linalg.norm(inner[:, :2] - q[:2], axis=1) for q in picked], axis=0)

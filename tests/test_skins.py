@@ -201,6 +201,15 @@ def test_drain_points_sit_low_and_apart():
     assert np.linalg.norm(pts[0, :2] - pts[1, :2]) > 5
 
 
+def test_drain_points_on_a_ring_shaped_floor_sit_on_the_ring_and_apart():
+    # A torus lying flat: the lowest band is a ring, with nothing near its middle (it used to fail on an empty choice).
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    floor = np.column_stack([10 * np.cos(t), 10 * np.sin(t), np.zeros_like(t)])
+    pts = drain_points(floor, 2, 0.5)
+    assert len(pts) == 2 and np.allclose(np.hypot(pts[:, 0], pts[:, 1]), 10)
+    assert np.linalg.norm(pts[0, :2] - pts[1, :2]) == pytest.approx(20, rel=1e-3)
+
+
 @pytest.fixture(scope="module")
 def lightened(tmp_path_factory):
     """A filleted box lightened with a hollow core behind 1 mm skins, drained by two 2 mm holes."""
