@@ -279,11 +279,7 @@ class Skinned:
         """:meth:`_joined` as an ``engine`` task, stopped after ``limit`` seconds."""
         from .cad.tasks import from_bytes, to_bytes
 
-        portable = dataclasses_replace(
-            self,
-            cad_part=None if self.cad_part is None else to_bytes(self.cad_part),
-            inner=None if self.inner is None else to_bytes(self.inner),
-        )
+        portable = self.with_shapes(to_bytes)
         # Scattered, not sent in the task itself: a graph of tens of MB makes dask warn on the user's terminal.
         pending = engine.submit(joined_task, engine.share(portable), engine.share(to_bytes(lattice)))
         try:
@@ -299,18 +295,11 @@ class Skinned:
 
     def _joined(self, lattice):
         """The lattice (TopoDS_Shape) with the skins, and the count of the skins' faces."""
-        shape, solids = self._joined_solids(lattice)
-        from .cad.skin import face_count
-
-        return shape, sum(face_count(s) for s in solids)
-
-    def _joined_solids(self, lattice):
-        """The lattice (TopoDS_Shape) with the skins, and the skins' solids."""
-        from .cad.skin import drill, faceted_solid, lightened, with_skins
+        from .cad.skin import drill, face_count, faceted_solid, lightened, with_skins
 
         if self.part is None:
             solids = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs]
-            return with_skins(lattice, solids, self.bodies), solids
+            return with_skins(lattice, solids, self.bodies), sum(face_count(s) for s in solids)
         part = self.cad_part if self.cad_part is not None else faceted_solid(np.asarray(self.part.vertices), np.asarray(self.part.faces))
         drills = [drill(q, self.diameter, self.length) for q in self.holes]
         cores = [faceted_solid(np.asarray(s.mesh.vertices), np.asarray(s.mesh.faces)) for s in self.slabs[1:]]
@@ -322,7 +311,15 @@ class Skinned:
             space = self.inner
             beyond = faceted_solid(np.asarray(self.beyond.mesh.vertices), np.asarray(self.beyond.mesh.faces))
             shape = lightened(part, space, cores, lattice, drills, self.bodies, beyond)
-        return shape, [*cores, space, part]
+        return shape, sum(face_count(s) for s in [*cores, space, part])
+
+    def with_shapes(self, convert) -> Skinned:
+        """A copy whose CAD shapes (``cad_part``, ``inner``) are ``convert``-ed: to BRep bytes for a worker, and back."""
+        return dataclasses_replace(
+            self,
+            cad_part=None if self.cad_part is None else convert(self.cad_part),
+            inner=None if self.inner is None else convert(self.inner),
+        )
 
     def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> trimesh.Trimesh:
         """The lattice mesh with its skins, float32-safe, without sliver voids.
@@ -394,12 +391,7 @@ def joined_task(skinned: Skinned, lattice: bytes) -> tuple[bytes, int]:
     """Worker task: :meth:`Skinned._joined` of a lattice's BRep bytes, with CAD shapes sent as BRep bytes too."""
     from .cad.tasks import from_bytes, to_bytes
 
-    here = dataclasses_replace(
-        skinned,
-        cad_part=None if skinned.cad_part is None else from_bytes(skinned.cad_part),
-        inner=None if skinned.inner is None else from_bytes(skinned.inner),
-    )
-    shape, faces = here._joined(from_bytes(lattice))
+    shape, faces = skinned.with_shapes(from_bytes)._joined(from_bytes(lattice))
     return to_bytes(shape), faces
 
 
