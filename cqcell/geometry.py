@@ -128,7 +128,8 @@ def flip_flat_corners(
         Reference normal per triangle for the orientation test; None uses
         the neighbour's own normal (the flat triangle's is ill-conditioned).
     passes : int
-        Later passes look only at triangles an earlier one rewrote.
+        Later passes look only at triangles an earlier one rewrote, and at
+        the flat ones it left.
     candidates : (c,) int or None
         Triangles the first pass looks at (None: all).
 
@@ -184,7 +185,11 @@ def flip_flat_corners(
             edges.add((min(v, w), max(v, w)))
             done.update((i, j))
             total += 1
-        cand = np.fromiter(done, dtype=np.int64)
+        if not done:
+            break
+        # The flat triangles left are tried again: a cap whose neighbour is a cap too (a chain of them
+        # along a crease) can flip once that neighbour has.
+        cand = np.fromiter(done.union(bad.tolist()), dtype=np.int64)
     return tris, total
 
 

@@ -23,7 +23,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import ExportError
-from ..geometry import cross_rows, faces_touching, flip_flat_corners, gather, row_norms
+from ..geometry import corner_cosines, cross_rows, faces_touching, flip_flat_corners, gather, row_norms
 from ..truss.hubs import HubLayout
 from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames, trimmed_manifold
 from .three_mf import write_3mf
@@ -218,7 +218,12 @@ def lattice_manifold(
 
 
 def collapse_short_edges(
-    vertices: np.ndarray, faces: np.ndarray, tol: float, region: np.ndarray | None = None
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    tol: float,
+    region: np.ndarray | None = None,
+    spread: bool = True,
+    fixed: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """Collapse edges shorter than ``tol`` where the link condition keeps the mesh manifold.
 
@@ -234,6 +239,12 @@ def collapse_short_edges(
     tol : float
     region : (f,) bool or None
         The only faces that can hold a short edge to begin with (None: all).
+    spread : bool
+        Look again at the faces around moved vertices; False: one round, in ``region`` only.
+    fixed : (n,) bool or None
+        Vertices that keep their place: an edge from one of them collapses
+        onto it, an edge between two of them stays. None: every edge
+        collapses to its midpoint.
 
     Returns
     -------
@@ -272,9 +283,16 @@ def collapse_short_edges(
         locked: set[int] = set()
         moved: list[int] = []
         done = 0
+        deferred: list[int] = []  # ends of short edges beside a collapse of this round: looked at again in the next
         for a, b in short[np.argsort(length)].tolist():
             if a in locked or b in locked:
+                deferred.extend((a, b))
                 continue
+            if fixed is not None:
+                if fixed[a] and fixed[b]:
+                    continue
+                if fixed[b]:
+                    a, b = b, a  # b goes into a, which stays where it is
             shared = vf[a] & vf[b]
             if len(shared) != 2:
                 continue
@@ -287,7 +305,8 @@ def collapse_short_edges(
                 alive[fi] = False
             for fi in vf[b] - shared:
                 f[fi][f[fi] == b] = a
-            v[a] = 0.5 * (v[a] + v[b])
+            if fixed is None or not fixed[a]:
+                v[a] = 0.5 * (v[a] + v[b])
             locked.update(na | nb | {a, b})
             moved.append(a)
             done += 1
@@ -296,7 +315,9 @@ def collapse_short_edges(
         total += done
         if done == 0:
             break
-        cand = np.flatnonzero(faces_touching(f, np.asarray(moved, dtype=np.int64), len(v)))
+        if not spread:
+            break
+        cand = np.flatnonzero(faces_touching(f, np.asarray(moved + deferred, dtype=np.int64), len(v)))
     used = np.flatnonzero(np.bincount(f.ravel(), minlength=len(v)))
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -326,7 +347,59 @@ def flip_caps(
     faces : (f, 3) int
     flipped : int
     """
-    return flip_flat_corners(vertices, faces, max_angle, passes=3, candidates=None if region is None else np.flatnonzero(region))
+    return flip_flat_corners(vertices, faces, max_angle, passes=8, candidates=None if region is None else np.flatnonzero(region))
+
+
+#: Longest edge of a triangle flat in float32 that :func:`without_flat_faces` collapses, as a fraction of the strut length.
+FLAT_EDGE = 0.15
+
+
+def flat_faces(vertices: np.ndarray, faces: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
+    """(f,) bool: the faces whose float32 corners have no area, as an STL stores them."""
+    v32 = np.asarray(vertices, dtype=np.float32).astype(np.float64)
+    out = np.zeros(len(faces), dtype=bool)
+    for s in range(0, len(faces), chunk):
+        q0, q1, q2 = (gather(v32, faces[s : s + chunk, k]) for k in range(3))
+        out[s : s + chunk] = row_norms(cross_rows(q1 - q0, q2 - q0)) <= 0.0
+    return out
+
+
+def without_flat_faces(vertices: np.ndarray, faces: np.ndarray, max_edge: float, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """Collapse the shortest edge of each triangle that is flat in float32, up to ``max_edge`` long.
+
+    Such a triangle is left where a chain of caps lies along a crease of
+    trimmed pieces (two cut planes meeting): each cap's neighbour across its
+    long edge is a cap too, so no flip helps. Its corners lie on one line,
+    so moving one onto its neighbour along that line keeps the surface's
+    shape, as long as the ends of the line stay where they are; the link
+    condition keeps it manifold. Flips follow each round.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (f, 3) int
+    max_edge : float
+    rounds : int
+
+    Returns
+    -------
+    vertices : (n', 3) float
+    faces : (f', 3) int
+    """
+    v, f = vertices, faces
+    for _ in range(rounds):
+        flat = flat_faces(v, f)
+        if not flat.any():
+            break
+        # Only the corner between the other two moves, onto its nearer neighbour: the ends of the line stay.
+        middle = f[flat][np.arange(np.count_nonzero(flat)), np.argmin(corner_cosines(v, f[flat]), axis=1)]
+        fixed = np.ones(len(v), dtype=bool)
+        fixed[middle] = False
+        v, f, done, flat = collapse_short_edges(v, f, max_edge, flat, spread=False, fixed=fixed)
+        f, flipped = flip_caps(v, f, region=flat)
+        if done == 0 and flipped == 0:
+            break
+    return v, f
 
 
 def clean_mesh(man: m3.Manifold, length: float) -> trimesh.Trimesh:
@@ -345,6 +418,7 @@ def _float32_safe(v: np.ndarray, f: np.ndarray, length: float, region: np.ndarra
     """
     v, f, _, region = collapse_short_edges(v, f, 1e-4 * length, region)
     f, _ = flip_caps(v, f, region=region)
+    v, f = without_flat_faces(v, f, FLAT_EDGE * length)
     v, moved = separate_twins(v, f, length)
     if moved:
         log.info("moved %d vertex copies apart that float32 would have joined (sheets of the union that touch)", moved)
@@ -401,11 +475,7 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     bodies = int(np.count_nonzero(shell_volume[shells] > 0))
     cavities = int(len(shells) - bodies)
     del shell, signed
-    v32 = np.asarray(v, dtype=np.float32).astype(np.float64)
-    degenerate = 0
-    for s in range(0, len(f), 1 << 20):
-        q0, q1, q2 = (gather(v32, f[s : s + (1 << 20), k]) for k in range(3))
-        degenerate += int(np.count_nonzero(row_norms(cross_rows(q1 - q0, q2 - q0)) <= 0.0))
+    degenerate = int(np.count_nonzero(flat_faces(v, f)))
     return MeshCheck(
         watertight=bool(watertight),
         winding_consistent=winding,
