@@ -193,3 +193,41 @@ def test_panel_with_a_skin_is_trimmed_at_its_edges_and_outer_side_only():
     assert loose[0, 1] < -0.03 and loose[1, 1] > 0.83  # untrimmed, edge spheres stand out past the ends
     np.testing.assert_allclose([b[0, 1], b[1, 1], b[0, 2]], [0.0, 0.8, 0.0], atol=1e-5)
     assert np.all(np.abs(b[:, 0]) <= 1.3 + 1e-5) and b[1, 2] <= 1.3 + 1e-5
+
+
+def test_a_node_takes_no_cut_from_faces_it_lies_behind_but_keeps_a_reflex_wing():
+    from cqcell.truss.trim import _own_faces
+
+    # The node's own face, a face of the layer grown from the wall's far side (behind which the node lies, no
+    # shared edge), and the far wing of a reflex crease (behind it too, sharing an edge with the node's face).
+    faces = np.array([[0, 1, 2, 3], [10, 11, 12, 13], [1, 2, 21, 20]])
+    behind = np.array([False, True, True])
+    assert _own_faces(faces, behind).tolist() == [True, False, True]
+    assert _own_faces(faces[:2], np.array([True, True])).tolist() == [False, False]
+
+
+def test_a_wall_two_layers_thick_keeps_its_trimmed_lattice_in_the_part():
+    """A shelled box whose 2 mm walls take a 1 mm layer from each side: the two layers nearly meet in the wall.
+
+    Cuts from the far layer's faces took away a node's own half; then the trimmed lattice held less than
+    70 % of what the untrimmed one has inside the part.
+    """
+    import cadquery as cq
+    import manifold3d as m3
+    import trimesh
+
+    part = cq.Workplane().box(16, 12, 8).faces(">Z").shell(-2)
+
+    def solid(mesh):
+        return m3.Manifold(m3.Mesh(vert_properties=np.asarray(mesh.vertices, np.float32), tri_verts=np.asarray(mesh.faces, np.uint32)))
+
+    vs, fs = part.val().tessellate(1e-3, 0.1)
+    inside = solid(trimesh.Trimesh([v.toTuple() for v in vs], fs))
+    kw = dict(cell_size=2, offset=1, stl_only=True)
+    loose = cqcell.lattice(part, trim=False, **kw).stl_mesh
+    lat = cqcell.lattice(part, **kw)  # a closed part: trimmed by default
+    assert lat.report["trim"]["on"] and lat.report["stl"]["ok"]
+    m = lat.stl_mesh
+    kept = (solid(loose) ^ inside).volume()
+    assert abs((solid(m) ^ inside).volume() - m.volume) < 1e-3 * m.volume  # nothing stands out of the part
+    assert m.volume > 0.8 * kept  # and what the cuts take is what stands out, not the nodes' own halves

@@ -189,6 +189,33 @@ def _closest_on_faces(points: np.ndarray, corners: np.ndarray, q: np.ndarray, fa
     return best_p, best_d
 
 
+#: A node this far behind an envelope face (in strut lengths, against the face's inward normal) is not in its cell.
+_BEHIND = 0.05
+
+
+def _own_faces(faces: np.ndarray, behind: np.ndarray) -> np.ndarray:
+    """(j,) bool: the envelope faces a node takes its cuts from, of the ``faces`` (j, 4) its sphere reaches.
+
+    Where a wall is thinner than two layers, the layers grown from its two
+    sides are thinned until they nearly meet, and their outer faces lie back
+    to back a gap apart (0.03 to 0.35 of a cell on a 3 mm wall at cell 3).
+    A sphere on one side reaches the other side's faces, whose cells lie
+    beyond them: their cuts would take away the node's own half, and the
+    struts' middle discs with it. So a face the node lies behind
+    (``behind``, (j,) bool) is left out, unless it shares an edge with a
+    face the node does not lie behind: the far wing of a reflex crease, whose
+    cut joins the near wing's.
+    """
+    keep = ~behind
+    if keep.all() or not keep.any():
+        return keep
+    edges = {frozenset(e) for f in faces[keep] for e in zip(f[f >= 0], np.roll(f[f >= 0], -1))}
+    for i in np.flatnonzero(behind).tolist():
+        f = faces[i][faces[i] >= 0]
+        keep[i] = any(frozenset(e) in edges for e in zip(f, np.roll(f, -1)))
+    return keep
+
+
 def _node_planes(
     v: np.ndarray, normals: np.ndarray, feet: np.ndarray, faces: np.ndarray, centroids: np.ndarray, points: np.ndarray
 ) -> list[np.ndarray]:
@@ -360,10 +387,14 @@ def trim_plan(
     order = np.argsort(qi, kind="stable")
     qi, fi, feet = qi[order], fi[order], feet[order]
     bounds = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1], True]) if len(qi) else np.zeros(1, np.int64)
+    behind = np.einsum("ij,ij->i", inward[fi], nodes[qi] - feet) < -_BEHIND * float(np.median(length))
     for b0, b1 in zip(bounds[:-1], bounds[1:]):
         v = int(qi[b0])
-        f = fi[b0:b1]
-        node_cuts[v] = _node_planes(nodes[v], inward[f], feet[b0:b1], corners[f], centroid[f], pts)
+        keep = _own_faces(corners[fi[b0:b1]], behind[b0:b1])
+        if not keep.any():
+            continue
+        f = fi[b0:b1][keep]
+        node_cuts[v] = _node_planes(nodes[v], inward[f], feet[b0:b1][keep], corners[f], centroid[f], pts)
     # Struts: one axis plane for those in the envelope, then the ends' other planes where they cross.
     u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / length[:, None]
     for k in np.flatnonzero([bool(node_cuts[a] or node_cuts[b]) for a, b in struts]).tolist():
