@@ -100,6 +100,7 @@ def lattice_mesh(
             v, f = _float32_safe(v, f, length)
             mesh = trimesh.Trimesh(v, f, process=False)
             check = check_mesh(mesh, bodies)
+        mesh, check, info["crumbs_removed"] = _without_crumbs(mesh, check, bodies, length)
         if check.ok:
             return _filled(mesh, check, bodies, {"method": "stitched"} | info)
         reason = f"its check failed ({check.as_dict()})"
@@ -108,7 +109,41 @@ def lattice_mesh(
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
     mesh = clean_mesh(man, length)
-    return _filled(mesh, check_mesh(mesh, bodies), bodies, {"method": "batch union", "stitch_failure": reason})
+    mesh, check, crumbs = _without_crumbs(mesh, check_mesh(mesh, bodies), bodies, length)
+    return _filled(mesh, check, bodies, {"method": "batch union", "stitch_failure": reason, "crumbs_removed": crumbs})
+
+
+#: Shells enclosing less than this many strut lengths cubed, of either sign, are crumbs of the union, not material.
+CRUMB = 1e-9
+
+
+def _without_crumbs(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float) -> tuple[trimesh.Trimesh, MeshCheck, int]:
+    """The mesh without shells of no volume, checked again, and how many went.
+
+    manifold3d leaves such shells where trimmed pieces meet at a node's
+    centre: on the revolved vase two of 0.003 across, enclosing 3e-12 and
+    -8e-17, which counted as a second body and a void and made the trimmed
+    lattice fail its check. Only when the check counts more bodies or voids
+    than expected is the mesh searched.
+    """
+    if check.bodies <= bodies and not check.cavities:
+        return mesh, check, 0
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    shell, signed = _shells(v, f)
+    enclosed = np.bincount(shell, weights=signed, minlength=len(v))
+    crumb = np.abs(enclosed) < CRUMB * length**3
+    drop = crumb[shell]
+    if not drop.any():
+        return mesh, check, 0
+    count = len(np.unique(shell[drop]))
+    keep = f[~drop]
+    used = np.unique(keep)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    kept = trimesh.Trimesh(v[used], remap[keep], process=False)
+    log.info("left out %d shell(s) of the union that enclose no volume", count)
+    return kept, check_mesh(kept, bodies), count
 
 
 def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) -> tuple[trimesh.Trimesh, dict]:
