@@ -133,15 +133,10 @@ def _without_crumbs(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length
     shell, signed = _shells(v, f)
     enclosed = np.bincount(shell, weights=signed, minlength=len(v))
     crumb = np.abs(enclosed) < CRUMB * length**3
-    drop = crumb[shell]
-    if not drop.any():
+    count = int(np.count_nonzero(crumb[np.unique(shell)]))
+    if not count:
         return mesh, check, 0
-    count = len(np.unique(shell[drop]))
-    keep = f[~drop]
-    used = np.unique(keep)
-    remap = np.full(len(v), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    kept = trimesh.Trimesh(v[used], remap[keep], process=False)
+    kept = _without_shells(v, f, shell, crumb)
     log.info("left out %d shell(s) of the union that enclose no volume", count)
     return kept, check_mesh(kept, bodies), count
 
@@ -187,17 +182,21 @@ def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> 
     shell, signed = _shells(v, f)
     enclosed = np.bincount(shell, weights=signed, minlength=len(v))
     inward = (enclosed < 0) & (-enclosed < max_volume)
-    drop = inward[shell]
     largest = 0.0
-    dropped = np.unique(shell[drop]).tolist()
+    dropped = np.unique(shell[inward[shell]]).tolist()
     for s in dropped:
         pts = v[np.unique(f[shell == s])]
         largest = max(largest, float(np.ptp(pts, axis=0).max()))
-    keep = f[~drop]
+    return _without_shells(v, f, shell, inward), largest, len(dropped)
+
+
+def _without_shells(v: np.ndarray, f: np.ndarray, shell: np.ndarray, drop: np.ndarray) -> trimesh.Trimesh:
+    """The mesh of the faces (f, 3) whose shell (``shell``, (f,) int, from :func:`_shells`) is not in ``drop`` (bool, by shell), without unused vertices."""
+    keep = f[~drop[shell]]
     used = np.unique(keep)
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return trimesh.Trimesh(v[used], remap[keep], process=False), largest, len(dropped)
+    return trimesh.Trimesh(v[used], remap[keep], process=False)
 
 
 def lattice_manifold(
@@ -399,7 +398,9 @@ def flat_faces(vertices: np.ndarray, faces: np.ndarray, chunk: int = 1 << 20) ->
     return out
 
 
-def without_flat_faces(vertices: np.ndarray, faces: np.ndarray, max_edge: float, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
+def without_flat_faces(
+    vertices: np.ndarray, faces: np.ndarray, max_edge: float, region: np.ndarray | None = None, rounds: int = 6
+) -> tuple[np.ndarray, np.ndarray]:
     """Collapse the shortest edge of each triangle that is flat in float32, up to ``max_edge`` long.
 
     Such a triangle is left where a chain of caps lies along a crease of
@@ -414,6 +415,9 @@ def without_flat_faces(vertices: np.ndarray, faces: np.ndarray, max_edge: float,
     vertices : (n, 3) float
     faces : (f, 3) int
     max_edge : float
+    region : (f,) bool or None
+        The only faces that can be flat to begin with (None: all). Later
+        rounds, which only run when the first found some, search them all.
     rounds : int
 
     Returns
@@ -423,7 +427,12 @@ def without_flat_faces(vertices: np.ndarray, faces: np.ndarray, max_edge: float,
     """
     v, f = vertices, faces
     for _ in range(rounds):
-        flat = flat_faces(v, f)
+        if region is None:
+            flat = flat_faces(v, f)
+        else:
+            flat = np.zeros(len(f), dtype=bool)
+            flat[region] = flat_faces(v, f[region])
+            region = None
         if not flat.any():
             break
         # Only the corner between the other two moves, onto its nearer neighbour: the ends of the line stay.
@@ -453,7 +462,7 @@ def _float32_safe(v: np.ndarray, f: np.ndarray, length: float, region: np.ndarra
     """
     v, f, _, region = collapse_short_edges(v, f, 1e-4 * length, region)
     f, _ = flip_caps(v, f, region=region)
-    v, f = without_flat_faces(v, f, FLAT_EDGE * length)
+    v, f = without_flat_faces(v, f, FLAT_EDGE * length, region)
     v, moved = separate_twins(v, f, length)
     if moved:
         log.info("moved %d vertex copies apart that float32 would have joined (sheets of the union that touch)", moved)
