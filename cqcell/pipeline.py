@@ -65,7 +65,7 @@ class Result:
     solid: object | None = None  # cqcell.cad.fuse.FuseResult
     stl_mesh: object | None = None  # trimesh.Trimesh
     stl_check: object | None = None  # cqcell.mesh_out.stl.MeshCheck of stl_mesh
-    pending_step_check: object | None = None  # cqcell.engine.Pending: the re-import check of a written lattice.step
+    pending_step_check: object | None = None  # _StepCheck: the re-import check of a written lattice.step
     report: dict = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
     prepared: Prepared | None = None
@@ -454,7 +454,9 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
 
             with _timed(report, "write_step"):
                 write_step(fused.shape, stage.path("lattice.step"), cfg.units.value)
-            res.pending_step_check = _start_step_check(engine, stage.path("lattice.step"), fused.volume, pieces, len(g.struts))
+            res.pending_step_check = _start_step_check(
+                engine, stage.path("lattice.step"), fused.shape, fused.volume, pieces, len(g.struts)
+            )
     from .mesh_out.stl import lattice_mesh
 
     if trial is not None:
@@ -558,18 +560,42 @@ def _preview(g, node_radius, skinned, units: str):
     return lattice_preview(g.nodes, g.struts, g.radii_ends, node_radius, skins, units)
 
 
-_TASK_CHECK_STRUTS = 2000  # smaller files are checked here: starting workers would cost more than the overlap saves
+_TASK_CHECK_STRUTS = 1000  # smaller files are checked here: starting workers would cost more than the parts in parallel save
 
 
-def _start_step_check(engine: Engine, path: Path, expected_volume: float, solids: int, struts: int):
-    """The STEP re-import check as an engine task, so that it overlaps the STL; here, later, when small."""
-    from .cad.tasks import step_check
+class _StepCheck:
+    """The re-import check of a written STEP file, in parts (see :mod:`cqcell.cad.step_check`)."""
 
-    if not engine.started and struts < _TASK_CHECK_STRUTS:
-        return engine.later(step_check, str(path), expected_volume, solids)
+    def __init__(self, pending: list, expected_volume: float, solids: int, faces: int) -> None:
+        self._pending, self._expected = pending, (expected_volume, solids, faces)
+
+    def result(self) -> dict:
+        from .cad.step_check import combine
+
+        try:
+            parts = [p.result() for p in self._pending]
+        except BaseException:
+            self.cancel()
+            raise
+        return combine(parts, *self._expected)
+
+    def cancel(self) -> None:
+        for p in self._pending:
+            p.cancel()
+
+
+def _start_step_check(engine: Engine, path: Path, shape, expected_volume: float, solids: int, struts: int) -> _StepCheck:
+    """The STEP re-import check as one task per worker, so that it overlaps the STL; here, later, when small."""
+    from .cad.step_check import face_count
+    from .cad.tasks import step_check_part
+
+    here = not engine.started and struts < _TASK_CHECK_STRUTS
+    run = engine.later if here else engine.submit
+    parts = 1 if here else engine.nworkers()
     # A worker on another machine cannot read our staging folder: it gets the file's bytes.
-    source = path.read_bytes() if engine.remote else str(path)
-    return engine.submit(step_check, source, expected_volume, solids)
+    source = engine.share(path.read_bytes()) if engine.remote else str(path)
+    pending = [run(step_check_part, i, source, parts) for i in range(parts)]
+    return _StepCheck(pending, expected_volume, solids, face_count(shape))
 
 
 def solve_density(res: Result, rho: float, iterations: int = 3) -> float:

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from OCP.TopAbs import TopAbs_SOLID
 
-from cqcell.cad.export import check_step, write_step
+from cqcell.cad.export import write_step
 from cqcell.cad.fuse import fuse_lattice
 from cqcell.cad.solids import count, is_valid, volume
+from cqcell.cad.step_check import check_step
 from cqcell.engine import Engine
 from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, lattice_mesh, write_mesh
 from cqcell.truss.diameter import assign_radii

@@ -187,7 +187,8 @@ def test_cones_that_cross_stay_boolean_hubs():
 
 
 def test_a_crossing_reads_back_from_step_as_the_same_solid(tmp_path):
-    from cqcell.cad.export import check_step, write_step
+    from cqcell.cad.export import write_step
+    from cqcell.cad.step_check import check_step
 
     nodes, struts, radii = _vee(31)
     a = fuse_lattice(nodes, struts, radii)

@@ -126,7 +126,7 @@ def test_a_brep_sweep_point_on_the_cluster_has_the_step_volume_of_a_serial_run(c
         argv += ["--sample-length", "0.1", "--strut-diameter", "0.04", "--out", str(out), "-q", *extra]
         assert main(argv) == 0
         (row,) = _rows(out)
-        from cqcell.cad.export import check_step
+        from cqcell.cad.step_check import check_step
 
         chk = check_step(out / row["step"], float(row["volume"]))
         assert chk["ok"] and chk["solids"] == 1, chk
@@ -241,7 +241,7 @@ def test_a_step_that_needs_its_parameter_curves_is_written_with_them(cylinder, t
     chk = json.loads((out / "report.json").read_text())["brep"]["step_reimport"]
     assert chk["ok"] and chk["valid"] and chk["solids"] == 1
     assert chk["parameter_curves"] == (not chk.get("without_them", {"ok": True})["ok"])
-    from cqcell.cad.export import check_step
+    from cqcell.cad.step_check import check_step
 
     assert check_step(out / "lattice.step", chk["volume"])["ok"]
 

@@ -1,4 +1,4 @@
-"""STEP export with units, atomic writes, and the re-import check."""
+"""STEP export with units and atomic writes, checked by re-import."""
 
 from __future__ import annotations
 
@@ -8,11 +8,10 @@ from pathlib import Path
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
 from OCP.STEPControl import STEPControl_AsIs, STEPControl_Controller, STEPControl_Reader, STEPControl_Writer
-from OCP.TopAbs import TopAbs_SOLID
 from OCP.TopoDS import TopoDS_Shape
 
 from ..errors import ExportError
-from .solids import count, is_valid, volume
+from .step_check import check_step, face_count
 
 _UNIT = {"mm": "MM", "inch": "INCH"}
 
@@ -57,16 +56,6 @@ def read_step(path: str | os.PathLike) -> TopoDS_Shape:
     return r.OneShape()
 
 
-def check_step(path: str | os.PathLike, expected_volume: float, rel_tol: float = 1e-4, expected_solids: int = 1) -> dict:
-    """Re-import a STEP file and check it holds the expected number of valid solids, of the expected volume."""
-    shape = read_step(path)
-    solids = count(shape, TopAbs_SOLID)
-    valid = is_valid(shape, parallel=True)
-    vol = volume(shape)
-    ok = solids == expected_solids and valid and abs(vol - expected_volume) <= rel_tol * abs(expected_volume)
-    return {"solids": solids, "valid": valid, "volume": vol, "ok": bool(ok)}
-
-
 def write_checked_step(
     shape: TopoDS_Shape,
     path: str | os.PathLike,
@@ -78,13 +67,15 @@ def write_checked_step(
     """Write ``shape`` without parameter curves and check its re-import; where that fails, write and check it with them.
 
     ``first``: the check of a file already written without them. The
-    result is :func:`check_step`'s, with ``parameter_curves`` saying which
-    file was kept.
+    result is :func:`~cqcell.cad.step_check.check_step`'s, with
+    ``parameter_curves`` saying which file was kept.
     """
+    faces = face_count(shape)
     if first is None:
         write_step(shape, path, units)
-        first = check_step(path, expected_volume, expected_solids=expected_solids)
+        first = check_step(path, expected_volume, expected_solids=expected_solids, expected_faces=faces)
     if first["ok"]:
         return first | {"parameter_curves": False}
     write_step(shape, path, units, pcurves=True)
-    return check_step(path, expected_volume, expected_solids=expected_solids) | {"parameter_curves": True, "without_them": first}
+    again = check_step(path, expected_volume, expected_solids=expected_solids, expected_faces=faces)
+    return again | {"parameter_curves": True, "without_them": first}

@@ -12,8 +12,8 @@ from OCP.TopAbs import TopAbs_SOLID
 from OCP.TopoDS import TopoDS_Shape
 
 from . import fuse
-from .export import check_step
 from .solids import compound, subshapes
+from .step_check import check_part
 
 
 def to_bytes(shape: TopoDS_Shape) -> bytes:
@@ -46,14 +46,14 @@ def hubs_from_bytes(data: bytes) -> list[TopoDS_Shape]:
     return subshapes(from_bytes(data), TopAbs_SOLID)
 
 
-def step_check(source: str | bytes, expected_volume: float, expected_solids: int) -> dict:
-    """:func:`check_step` of a STEP file's path, or of its bytes (a worker on another machine)."""
+def step_check_part(part: int, source: str | bytes, parts: int) -> dict:
+    """:func:`~cqcell.cad.step_check.check_part` of a STEP file's path, or of its bytes (a worker on another machine)."""
     if isinstance(source, str):
-        return check_step(source, expected_volume, expected_solids=expected_solids)
+        return check_part(source, part, parts)
     fd, path = tempfile.mkstemp(suffix=".step", prefix="cqcell-check-")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(source)
-        return check_step(path, expected_volume, expected_solids=expected_solids)
+        return check_part(path, part, parts)
     finally:
         os.unlink(path)

@@ -1,0 +1,76 @@
+"""The STEP re-import check, face by face and in parts."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
+from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+
+from cqcell.cad.export import write_step
+from cqcell.cad.fuse import _fused_hub, _hub_parts, build_hub
+from cqcell.cad.solids import volume
+from cqcell.cad.step_check import check_part, check_step, combine, face_count
+
+from .conftest import DATA
+
+
+def _holed_block(x0: float = 0.0):
+    """A 40 x 30 x 8 block with a 6 mm hole through it, its corner at (x0, 0, 0)."""
+    box = BRepPrimAPI_MakeBox(gp_Pnt(x0, 0, 0), 40.0, 30.0, 8.0).Shape()
+    hole = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(x0 + 20, 15, -1), gp_Dir(0, 0, 1)), 3.0, 10.0).Shape()
+    return BRepAlgoAPI_Cut(box, hole).Shape()
+
+
+@pytest.mark.parametrize("x0", [0.0, 5000.0])
+def test_a_holed_block_reads_back_with_its_known_volume_far_from_the_origin_too(tmp_path, x0):
+    shape = _holed_block(x0)
+    exact = 40 * 30 * 8 - np.pi * 9 * 8
+    write_step(shape, tmp_path / "b.step")
+    got = check_step(tmp_path / "b.step", exact, expected_faces=face_count(shape))
+    assert got["ok"] and got["solids"] == 1 and got["faces"] == 7 and got["valid"]
+    assert got["volume"] == pytest.approx(exact, rel=1e-7)
+
+
+def test_a_wrong_volume_solid_count_or_face_count_fails(tmp_path):
+    shape = _holed_block()
+    exact = volume(shape)
+    write_step(shape, tmp_path / "b.step")
+    assert check_step(tmp_path / "b.step", exact)["ok"]
+    assert not check_step(tmp_path / "b.step", exact * 1.001)["ok"]
+    assert not check_step(tmp_path / "b.step", exact, expected_solids=2)["ok"]
+    assert not check_step(tmp_path / "b.step", exact, expected_faces=8)["ok"]
+
+
+def test_parts_add_up_to_the_whole_check(tmp_path):
+    shape = _holed_block()
+    write_step(shape, tmp_path / "b.step")
+    whole = check_part(tmp_path / "b.step")
+    parts = [check_part(tmp_path / "b.step", i, 3) for i in range(3)]
+    assert sum(p["faces"] for p in parts) == whole["faces"] == 7
+    assert sum(p["volume"] for p in parts) == pytest.approx(whole["volume"], rel=1e-12)
+    assert combine(parts, volume(shape), 1, 7)["ok"]
+
+
+@pytest.mark.parametrize("name", ["seam_hub", "plate_hub", "plate_hub_2"])
+def test_hubs_the_full_reader_rebuilds_wrongly_fail_and_their_mended_build_passes(tmp_path, name):
+    """Merged hubs from real parts whose sphere seams holes cut (see test_cad's test of them).
+
+    ``seam_hub`` reads back open from either file; the plate's hubs read back
+    with a sphere face larger than written from the file with parameter
+    curves. The face-by-face check must fail where the whole reader does, and
+    pass the hub built with its seams through material.
+    """
+    spec = json.loads((DATA / f"{name}.json").read_text())
+    spheres = [(np.array(c), r) for c, r in spec["spheres"]]
+    stubs = [(np.array(m), np.array(e), a, b) for m, e, a, b in spec["stubs"]]
+    plain = _fused_hub(_hub_parts(spheres, stubs, -1), 0.0)
+    write_step(plain, tmp_path / "plain.step", pcurves=True)
+    assert not check_step(tmp_path / "plain.step", volume(plain))["ok"]
+    hub = build_hub(spheres, stubs, 1e-6)
+    for pcurves in (False, True):
+        write_step(hub, tmp_path / "hub.step", pcurves=pcurves)
+        assert check_step(tmp_path / "hub.step", volume(hub), expected_faces=face_count(hub))["ok"]
