@@ -454,9 +454,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
 
             with _timed(report, "write_step"):
                 write_step(fused.shape, stage.path("lattice.step"), cfg.units.value)
-            res.pending_step_check = _start_step_check(
-                engine, stage.path("lattice.step"), fused.shape, fused.volume, pieces, len(g.struts)
-            )
+            res.pending_step_check = _start_step_check(engine, stage.path("lattice.step"), fused.shape, fused.volume, pieces, len(g.struts))
     from .mesh_out.stl import lattice_mesh
 
     if trial is not None:
