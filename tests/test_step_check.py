@@ -11,7 +11,7 @@ from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
 
 from cqcell.cad.export import write_step
-from cqcell.cad.fuse import _fused_hub, _hub_parts, build_hub
+from cqcell.cad.fuse import _fused_hub, _hub_parts, _middle_discs, build_hub
 from cqcell.cad.solids import volume
 from cqcell.cad.step_check import check_part, check_step, combine, face_count
 
@@ -74,3 +74,36 @@ def test_hubs_the_full_reader_rebuilds_wrongly_fail_and_their_mended_build_passe
     for pcurves in (False, True):
         write_step(hub, tmp_path / "hub.step", pcurves=pcurves)
         assert check_step(tmp_path / "hub.step", volume(hub), expected_faces=face_count(hub))["ok"]
+
+
+def test_a_trimmed_hub_where_two_layers_meet_reads_back_with_a_pole_in_its_cut_cap(tmp_path):
+    """The plate's hub at the middle of its wall: each sphere cut by a plane near its centre, two solids in all.
+
+    With frames from the struts alone (the remaining pole 8.5 degrees from
+    the cut circle) a sphere face reads back with a wire turned over. The
+    hub as built puts a pole in the middle of each cut cap.
+    """
+    from OCP.TopAbs import TopAbs_SOLID
+
+    from cqcell.cad.solids import count, node_solid, sphere_frame, strut_solid, trimmed
+
+    spec = json.loads((DATA / "plate_trim_hub.json").read_text())
+    spheres = [(np.array(c), r, None, [np.array(k) for k in cuts]) for c, r, cuts in spec["spheres"]]
+    stubs = [(np.array(m), np.array(e), a, b, [np.array(k) for k in cuts]) for m, e, a, b, cuts in spec["stubs"]]
+    hub = build_hub(spheres, stubs, 1e-6)
+    assert count(hub, TopAbs_SOLID) == 2
+    for pcurves in (False, True):
+        write_step(hub, tmp_path / "hub.step", pcurves=pcurves)
+        assert check_step(tmp_path / "hub.step", volume(hub), expected_solids=2, expected_faces=face_count(hub))["ok"]
+    # The same pieces with the struts' frame: the check must see the face the reader turns over.
+    parts = []
+    for c, r, _, cuts in spheres:
+        dirs = np.array([m - c for m, *_ in stubs])
+        parts.append(trimmed(node_solid(c, r, sphere_frame(dirs / np.linalg.norm(dirs, axis=1)[:, None])), cuts, c, 2 * r))
+    for m, e, a, b, cuts in stubs:
+        piece = strut_solid(m, e, a, b)
+        parts.append(trimmed(piece, cuts, 0.5 * (m + e), np.linalg.norm(e - m) + 2 * max(a, b)) if cuts else piece)
+    plain = _fused_hub(parts, 0.0, _middle_discs(spheres, stubs))
+    assert plain is not None
+    write_step(plain, tmp_path / "plain.step")
+    assert not check_step(tmp_path / "plain.step", volume(plain), expected_solids=2)["ok"]

@@ -29,7 +29,7 @@ from OCP.TopoDS import TopoDS, TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 
 from .export import read_step, write_step
-from .solids import _FRAMES, count, is_valid, volume
+from .solids import _FRAMES, count, is_valid, seam_clearance, volume
 
 _MERIDIAN = np.linspace(-np.pi / 2, np.pi / 2, 49)  # samples of the seam, pole to pole
 
@@ -53,7 +53,7 @@ def seam_broken(shape: TopoDS_Shape) -> bool:
 
 
 def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5) -> bool:
-    """True when ``shape``, one solid, re-imports from STEP as one valid solid of the same volume, with and without parameter curves.
+    """True when ``shape`` re-imports from STEP as the same number of valid solids of the same volume, with and without parameter curves.
 
     Files are written without the faces' parameter curves, and with them
     where the whole lattice does not read back otherwise
@@ -62,6 +62,7 @@ def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5) -> bool:
     rebuilt wrongly moves it by 1e-3 or more.
     """
     v = volume(shape)
+    solids = count(shape, TopAbs_SOLID)  # a hub that trim cuts can be two pieces (where two layers meet)
     for pcurves in (False, True):
         fd, path = tempfile.mkstemp(suffix=".step")
         os.close(fd)
@@ -70,7 +71,7 @@ def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5) -> bool:
             back = read_step(path)
         finally:
             os.unlink(path)
-        if not (count(back, TopAbs_SOLID) == 1 and is_valid(back) and abs(volume(back) - v) <= rel_tol * abs(v)):
+        if not (count(back, TopAbs_SOLID) == solids and is_valid(back) and abs(volume(back) - v) <= rel_tol * abs(v)):
             return False
     return True
 
@@ -95,6 +96,56 @@ def _depth(points: np.ndarray, spheres: list, stubs: list) -> np.ndarray:
         radial = np.linalg.norm(points - (m + tc[..., None] * d), axis=-1) - (rm + tc * (re - rm))
         out = np.minimum(out, np.where(inside_span, radial, np.inf))
     return out
+
+
+def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """A frame for a sphere that trim cuts: one pole in the middle of the largest cap cut away, or None.
+
+    A cut plane that passes near the sphere's centre removes most of a
+    hemisphere. With the frame chosen from the struts alone, the remaining
+    pole lay 8.5 degrees from that plane's circle, and the STEP reader
+    rebuilt such faces with wires turned over (three spheres of the plate
+    with a bolt pattern, at the middle of its 6 mm wall, where the two layers
+    meet). With the pole inside the removed cap, the face holds no pole of
+    its own beside the cut, and the seam is turned as far from the strut
+    holes as it goes.
+
+    Parameters
+    ----------
+    centre : (3,) float
+    radius : float
+    cuts : list of (k, 4) float
+        The sphere's trim cuts (a cut keeps the union of n . x >= c over its rows).
+    dirs : (j, 3) float
+        Unit directions of the struts leaving the node.
+    """
+    centre = np.asarray(centre, float)
+    best = None
+    for cut in cuts:
+        n = cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)
+        axis = -n.sum(axis=0)
+        if np.linalg.norm(axis) < 1e-9:
+            continue
+        axis /= np.linalg.norm(axis)
+        pole = centre + radius * axis
+        if (cut[:, :3] @ pole >= cut[:, 3]).any():
+            continue  # that pole is kept: the cut removes no cap around it
+        depth = float(np.min(cut[:, 3] - cut[:, :3] @ centre))  # how far the cut reaches past the centre, at least
+        if best is None or depth > best[0]:
+            best = (depth, axis)
+    if best is None:
+        return None
+    axis = best[1]
+    helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    x0 = np.cross(axis, helper)
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(axis, x0)
+    turns = np.linspace(0, 2 * np.pi, 72, endpoint=False)
+    seams = np.cos(turns)[:, None] * x0 + np.sin(turns)[:, None] * y0
+    if not len(dirs):
+        return axis, seams[0]
+    clearance = [float(seam_clearance(dirs, axis, x).min()) for x in seams]
+    return axis, seams[int(np.argmax(clearance))]
 
 
 def material_seam_frame(centre: np.ndarray, radius: float, others: list, stubs: list) -> tuple[np.ndarray, np.ndarray] | None:
