@@ -76,34 +76,52 @@ def test_hubs_the_full_reader_rebuilds_wrongly_fail_and_their_mended_build_passe
         assert check_step(tmp_path / "hub.step", volume(hub), expected_faces=face_count(hub))["ok"]
 
 
-def test_a_trimmed_hub_where_two_layers_meet_reads_back_with_a_pole_in_its_cut_cap(tmp_path):
-    """The plate's hub at the middle of its wall: each sphere cut by a plane near its centre, two solids in all.
+def _struts_frame(c, r, cuts, dirs):
+    from cqcell.cad.solids import sphere_frame
 
-    With frames from the struts alone (the remaining pole 8.5 degrees from
-    the cut circle) a sphere face reads back with a wire turned over. The
-    hub as built puts a pole in the middle of each cut cap.
+    return sphere_frame(dirs)
+
+
+def _removed_cap_frame(c, r, cuts, dirs):
+    return np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])  # a pole in the top cut's cap, the other where two circles cross
+
+
+@pytest.mark.parametrize(
+    "name, solids, bad_frame",
+    [("plate_trim_hub", 2, _struts_frame), ("corner_trim_hub", 1, _removed_cap_frame)],
+)
+def test_trimmed_hubs_read_back_with_their_poles_away_from_every_cut_circle(tmp_path, name, solids, bad_frame):
+    """Trimmed hubs of real parts, each sphere cut by planes through or near its centre.
+
+    ``plate_trim_hub``: where the plate's two layers meet in the middle of its
+    wall, two solids; with frames from the struts alone a pole lies 8.5
+    degrees from a cut circle and a face reads back with a wire turned over.
+    ``corner_trim_hub``: a node at a filleted corner of the two-body export,
+    cut by three planes through its centre; with one pole in the top cut's
+    cap, the other lies where the two side circles cross, and the face
+    reads back open. Both must fail the check with those frames and pass it
+    as built.
     """
     from OCP.TopAbs import TopAbs_SOLID
 
-    from cqcell.cad.solids import count, node_solid, sphere_frame, strut_solid, trimmed
+    from cqcell.cad.solids import count, node_solid, strut_solid, trimmed
 
-    spec = json.loads((DATA / "plate_trim_hub.json").read_text())
+    spec = json.loads((DATA / f"{name}.json").read_text())
     spheres = [(np.array(c), r, None, [np.array(k) for k in cuts]) for c, r, cuts in spec["spheres"]]
     stubs = [(np.array(m), np.array(e), a, b, [np.array(k) for k in cuts]) for m, e, a, b, cuts in spec["stubs"]]
     hub = build_hub(spheres, stubs, 1e-6)
-    assert count(hub, TopAbs_SOLID) == 2
+    assert count(hub, TopAbs_SOLID) == solids
     for pcurves in (False, True):
         write_step(hub, tmp_path / "hub.step", pcurves=pcurves)
-        assert check_step(tmp_path / "hub.step", volume(hub), expected_solids=2, expected_faces=face_count(hub))["ok"]
-    # The same pieces with the struts' frame: the check must see the face the reader turns over.
+        assert check_step(tmp_path / "hub.step", volume(hub), expected_solids=solids, expected_faces=face_count(hub))["ok"]
     parts = []
     for c, r, _, cuts in spheres:
         dirs = np.array([m - c for m, *_ in stubs])
-        parts.append(trimmed(node_solid(c, r, sphere_frame(dirs / np.linalg.norm(dirs, axis=1)[:, None])), cuts, c, 2 * r))
+        parts.append(trimmed(node_solid(c, r, bad_frame(c, r, cuts, dirs / np.linalg.norm(dirs, axis=1)[:, None])), cuts, c, 2 * r))
     for m, e, a, b, cuts in stubs:
         piece = strut_solid(m, e, a, b)
         parts.append(trimmed(piece, cuts, 0.5 * (m + e), np.linalg.norm(e - m) + 2 * max(a, b)) if cuts else piece)
     plain = _fused_hub(parts, 0.0, _middle_discs(spheres, stubs))
     assert plain is not None
     write_step(plain, tmp_path / "plain.step")
-    assert not check_step(tmp_path / "plain.step", volume(plain), expected_solids=2)["ok"]
+    assert not check_step(tmp_path / "plain.step", volume(plain), expected_solids=solids)["ok"]

@@ -191,7 +191,7 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
             # Seam and poles inside the skin that hides this sphere's far side.
             frame = max(hidden_seam_frames(hints[i]), key=lambda f: float(seam_clearance(dirs, *f).min()))
         elif alternative < 0:
-            frame = (cut_seam_frame(c, r, sphere_cuts[i], dirs) if sphere_cuts[i] else None) or sphere_frame(dirs)
+            frame = cut_seam_frame(c, r, sphere_cuts[i], dirs) if sphere_cuts[i] else sphere_frame(dirs)
         else:
             frames = pole_on_strut_frames(dirs)
             if alternative >= len(frames):

@@ -98,17 +98,21 @@ def _depth(points: np.ndarray, spheres: list, stubs: list) -> np.ndarray:
     return out
 
 
-def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """A frame for a sphere that trim cuts: one pole in the middle of the largest cap cut away, or None.
+def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A frame for a sphere that trim cuts: both poles as far as they go from every cut circle and strut hole.
 
     A cut plane that passes near the sphere's centre removes most of a
-    hemisphere. With the frame chosen from the struts alone, the remaining
-    pole lay 8.5 degrees from that plane's circle, and the STEP reader
-    rebuilt such faces with wires turned over (three spheres of the plate
-    with a bolt pattern, at the middle of its 6 mm wall, where the two layers
-    meet). With the pole inside the removed cap, the face holds no pole of
-    its own beside the cut, and the seam is turned as far from the strut
-    holes as it goes.
+    hemisphere. With the frame chosen from the struts alone, a pole lay 8.5
+    degrees from such a plane's circle on three spheres of the plate with a
+    bolt pattern, where its two layers meet at the middle of its 6 mm wall,
+    and the STEP reader rebuilt those faces with a wire turned over. With
+    one pole in the middle of the cap cut away, a sphere at a filleted
+    corner of the two-body export, cut by three planes through its centre,
+    had its other pole where the two other circles cross, and read back
+    open. So each pole is scored by its distance from the nearest cut circle
+    (whether it lies on the kept side or not) and from the nearest strut
+    axis, and the frame whose worse pole scores best wins; the seam then
+    turns as far from the strut holes as it goes.
 
     Parameters
     ----------
@@ -120,32 +124,37 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
         Unit directions of the struts leaving the node.
     """
     centre = np.asarray(centre, float)
-    best = None
+    removed = []  # the middle of each cut's removed cap, and of each pair's
     for cut in cuts:
-        n = cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)
-        axis = -n.sum(axis=0)
-        if np.linalg.norm(axis) < 1e-9:
-            continue
-        axis /= np.linalg.norm(axis)
-        pole = centre + radius * axis
-        if (cut[:, :3] @ pole >= cut[:, 3]).any():
-            continue  # that pole is kept: the cut removes no cap around it
-        depth = float(np.min(cut[:, 3] - cut[:, :3] @ centre))  # how far the cut reaches past the centre, at least
-        if best is None or depth > best[0]:
-            best = (depth, axis)
-    if best is None:
-        return None
-    axis = best[1]
-    helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
-    x0 = np.cross(axis, helper)
+        d = -(cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)).sum(axis=0)
+        removed.append(d)
+    removed += [a + b for i, a in enumerate(removed) for b in removed[i + 1 :]]
+    axes = np.vstack([_FRAMES[0][::12], *[d[None, :] for d in removed if np.linalg.norm(d) > 1e-9]])
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+
+    def pole_score(p: np.ndarray) -> np.ndarray:
+        # (a,) for unit directions p (a, 3): the distance, in radii, to the nearest cut circle or strut axis.
+        score = np.full(len(p), np.inf)
+        pts = centre + radius * p
+        for cut in cuts:
+            n = cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)
+            side = ((pts @ n.T) - cut[:, 3] / np.linalg.norm(cut[:, :3], axis=1)) / radius  # (a, rows)
+            score = np.minimum(score, np.abs(side.max(axis=1)))
+        if len(dirs):
+            score = np.minimum(score, np.arccos(np.clip(np.abs(p @ dirs.T), 0.0, 1.0)).min(axis=1))
+        return score
+
+    best = axes[int(np.argmax(np.minimum(pole_score(axes), pole_score(-axes))))]
+    helper = np.array([1.0, 0, 0]) if abs(best[0]) < 0.9 else np.array([0, 1.0, 0])
+    x0 = np.cross(best, helper)
     x0 /= np.linalg.norm(x0)
-    y0 = np.cross(axis, x0)
+    y0 = np.cross(best, x0)
     turns = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     seams = np.cos(turns)[:, None] * x0 + np.sin(turns)[:, None] * y0
     if not len(dirs):
-        return axis, seams[0]
-    clearance = [float(seam_clearance(dirs, axis, x).min()) for x in seams]
-    return axis, seams[int(np.argmax(clearance))]
+        return best, seams[0]
+    clearance = [float(seam_clearance(dirs, best, x).min()) for x in seams]
+    return best, seams[int(np.argmax(clearance))]
 
 
 def material_seam_frame(centre: np.ndarray, radius: float, others: list, stubs: list) -> tuple[np.ndarray, np.ndarray] | None:
