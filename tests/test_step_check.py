@@ -125,3 +125,22 @@ def test_trimmed_hubs_read_back_with_their_poles_away_from_every_cut_circle(tmp_
     assert plain is not None
     write_step(plain, tmp_path / "plain.step")
     assert not check_step(tmp_path / "plain.step", volume(plain), expected_solids=solids)["ok"]
+
+
+def test_face_volume_integrals_add_up_to_a_fused_lattices_volume():
+    """Over each edge's whole parameter range at once, the faces of this small lattice summed to 0.340 against 0.411."""
+    from OCP.gp import gp_Pnt
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopoDS import TopoDS
+
+    from cqcell.cad.fuse import fuse_lattice
+    from cqcell.cad.solids import subshapes
+    from cqcell.cad.step_check import _face_volume
+
+    from .test_cad import _graph
+
+    g = _graph("thesis", n=2)
+    lattice = fuse_lattice(g.nodes, g.struts, g.radii_ends).shape
+    about = gp_Pnt(*g.nodes.mean(axis=0))
+    total = sum(_face_volume(TopoDS.Face_s(f), about) for f in subshapes(lattice, TopAbs_FACE))
+    assert total == pytest.approx(volume(lattice), rel=1e-6)

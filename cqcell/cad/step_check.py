@@ -36,7 +36,7 @@ from OCP.IFSelect import IFSelect_RetDone
 from OCP.STEPControl import STEPControl_Reader
 from OCP.TopAbs import TopAbs_FACE
 from OCP.TopExp import TopExp
-from OCP.TopoDS import TopoDS
+from OCP.TopoDS import TopoDS, TopoDS_Iterator
 from OCP.TopTools import TopTools_IndexedMapOfShape
 
 from ..errors import ExportError
@@ -55,8 +55,10 @@ def face_count(shape) -> int:
 
 def _face_volume(face, about: gp_Pnt) -> float:
     """The face's share of its solid's volume, integrated about ``about`` (the same point for every face)."""
-    props = BRepGProp_Face(face)
-    if props.NaturalRestriction():
+    # Over the spans of the edges' parameter curves, as BRepGProp integrates a solid: over each edge's whole range
+    # at once, the sphere faces of a lattice, whose holes' curves are B-splines, came out up to 30 % off per face (1.5 % on a whole solid of the two-body export).
+    props = BRepGProp_Face(face, True)
+    if not TopoDS_Iterator(face).More():  # no wires: the surface's natural bounds
         return BRepGProp_Vinert(props, about).Mass()
     return BRepGProp_Vinert(props, BRepGProp_Domain(face), about).Mass()
 
