@@ -29,7 +29,7 @@ from OCP.TopoDS import TopoDS, TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 
 from .export import read_step, write_step
-from .solids import _FRAMES, count, is_valid, seam_clearance, volume
+from .solids import _FRAMES, best_seam, count, is_valid, volume
 
 _MERIDIAN = np.linspace(-np.pi / 2, np.pi / 2, 49)  # samples of the seam, pole to pole
 
@@ -137,24 +137,15 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
         score = np.full(len(p), np.inf)
         pts = centre + radius * p
         for cut in cuts:
-            n = cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)
-            side = ((pts @ n.T) - cut[:, 3] / np.linalg.norm(cut[:, :3], axis=1)) / radius  # (a, rows)
+            norm = np.linalg.norm(cut[:, :3], axis=1)
+            side = (pts @ (cut[:, :3] / norm[:, None]).T - cut[:, 3] / norm) / radius  # (a, rows)
             score = np.minimum(score, np.abs(side.max(axis=1)))
         if len(dirs):
             score = np.minimum(score, np.arccos(np.clip(np.abs(p @ dirs.T), 0.0, 1.0)).min(axis=1))
         return score
 
     best = axes[int(np.argmax(np.minimum(pole_score(axes), pole_score(-axes))))]
-    helper = np.array([1.0, 0, 0]) if abs(best[0]) < 0.9 else np.array([0, 1.0, 0])
-    x0 = np.cross(best, helper)
-    x0 /= np.linalg.norm(x0)
-    y0 = np.cross(best, x0)
-    turns = np.linspace(0, 2 * np.pi, 72, endpoint=False)
-    seams = np.cos(turns)[:, None] * x0 + np.sin(turns)[:, None] * y0
-    if not len(dirs):
-        return best, seams[0]
-    clearance = [float(seam_clearance(dirs, best, x).min()) for x in seams]
-    return best, seams[int(np.argmax(clearance))]
+    return best, best_seam(best, dirs, 72)[1]
 
 
 def material_seam_frame(centre: np.ndarray, radius: float, others: list, stubs: list) -> tuple[np.ndarray, np.ndarray] | None:

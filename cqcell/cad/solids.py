@@ -144,6 +144,21 @@ def seam_clearance(dirs: np.ndarray, axis: np.ndarray, seam: np.ndarray) -> np.n
     return np.minimum(pole, to_seam)
 
 
+def best_seam(axis: np.ndarray, dirs: np.ndarray, turns: int) -> tuple[float, np.ndarray]:
+    """Of ``turns`` seam directions about ``axis`` (3,), the one farthest from the holes of ``dirs`` (k, 3), and that clearance (pi with no holes)."""
+    helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    x0 = np.cross(axis, helper)
+    x0 /= np.linalg.norm(x0)
+    if not len(dirs):
+        return float(np.pi), x0
+    y0 = np.cross(axis, x0)
+    ang = np.linspace(0, 2 * np.pi, turns, endpoint=False)
+    seams = np.cos(ang)[:, None] * x0 + np.sin(ang)[:, None] * y0
+    scores = [float(seam_clearance(dirs, axis, x).min()) for x in seams]
+    k = int(np.argmax(scores))
+    return scores[k], seams[k]
+
+
 def pole_on_strut_frames(directions: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Sphere frames with a pole inside one strut's hole, best first.
 
@@ -163,20 +178,10 @@ def pole_on_strut_frames(directions: np.ndarray) -> list[tuple[np.ndarray, np.nd
     angle from another hole's centre to the seam or a pole (largest first).
     """
     d = np.asarray(directions, float)
-    ang = np.linspace(0, 2 * np.pi, 36, endpoint=False)
     scored = []
     for i, a in enumerate(d):
-        helper = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
-        x0 = np.cross(a, helper)
-        x0 /= np.linalg.norm(x0)
-        y0 = np.cross(a, x0)
-        others = np.delete(d, i, axis=0)
-        best = (-np.inf, x0)
-        for x in np.cos(ang)[:, None] * x0 + np.sin(ang)[:, None] * y0:
-            score = float(seam_clearance(others, a, x).min()) if len(others) else np.pi
-            if score > best[0]:
-                best = (score, x)
-        scored.append((best[0], i, a, best[1]))
+        score, seam = best_seam(a, np.delete(d, i, axis=0), 36)
+        scored.append((score, i, a, seam))
     scored.sort(key=lambda z: (-z[0], z[1]))
     return [(a, x) for _, _, a, x in scored]
 
