@@ -564,22 +564,16 @@ _TASK_CHECK_STRUTS = 1000  # smaller files are checked here: starting workers wo
 class _StepCheck:
     """The re-import check of a written STEP file, in parts (see :mod:`cqcell.cad.step_check`)."""
 
-    def __init__(self, pending: list, expected_volume: float, solids: int, faces: int) -> None:
-        self._pending, self._expected = pending, (expected_volume, solids, faces)
+    def __init__(self, batch, expected_volume: float, solids: int, faces: int) -> None:
+        self._batch, self._expected = batch, (expected_volume, solids, faces)
 
     def result(self) -> dict:
         from .cad.step_check import combine
 
-        try:
-            parts = [p.result() for p in self._pending]
-        except BaseException:
-            self.cancel()
-            raise
-        return combine(parts, *self._expected)
+        return combine(self._batch.wait(), *self._expected)  # a failed part cancels the others
 
     def cancel(self) -> None:
-        for p in self._pending:
-            p.cancel()
+        self._batch.cancel()
 
 
 def _start_step_check(engine: Engine, path: Path, shape, expected_volume: float, solids: int, struts: int) -> _StepCheck:
@@ -587,13 +581,14 @@ def _start_step_check(engine: Engine, path: Path, shape, expected_volume: float,
     from .cad.step_check import face_count
     from .cad.tasks import step_check_part
 
-    here = not engine.started and struts < _TASK_CHECK_STRUTS
-    run = engine.later if here else engine.submit
-    parts = 1 if here else engine.nworkers()
-    # A worker on another machine cannot read our staging folder: it gets the file's bytes.
-    source = engine.share(path.read_bytes()) if engine.remote else str(path)
-    pending = [run(step_check_part, i, source, parts) for i in range(parts)]
-    return _StepCheck(pending, expected_volume, solids, face_count(shape))
+    if not engine.started and struts < _TASK_CHECK_STRUTS:
+        batch = Engine.here().start_map(step_check_part, [0], source=str(path), parts=1)
+    else:
+        # A worker on another machine cannot read our staging folder: it gets the file's bytes.
+        source = engine.share(path.read_bytes()) if engine.remote else str(path)
+        parts = engine.nworkers()
+        batch = engine.start_map(step_check_part, list(range(parts)), source=source, parts=parts)
+    return _StepCheck(batch, expected_volume, solids, face_count(shape))
 
 
 def solve_density(res: Result, rho: float, iterations: int = 3) -> float:
