@@ -144,3 +144,28 @@ def test_face_volume_integrals_add_up_to_a_fused_lattices_volume():
     about = gp_Pnt(*g.nodes.mean(axis=0))
     total = sum(_face_volume(TopoDS.Face_s(f), about) for f in subshapes(lattice, TopAbs_FACE))
     assert total == pytest.approx(volume(lattice), rel=1e-6)
+
+
+def test_a_merged_trimmed_hub_keeps_its_poles_off_its_neighbour_spheres_circles(tmp_path, monkeypatch):
+    """``merged_trim_hub``: three spheres of the two-body export, two cut by trim planes.
+
+    With the cut spheres' frames scored against the trim planes alone, a
+    pole lies on a neighbour sphere's circle, and that face reads back as
+    three faces of the wrong volume, with and without parameter curves.
+    Scored against the neighbours' circles too, it reads back.
+    """
+    from cqcell.cad import fuse, seams
+
+    spec = json.loads((DATA / "merged_trim_hub.json").read_text())
+    spheres = [(np.array(c), r, None, [np.array(k) for k in cuts]) for c, r, cuts in spec["spheres"]]
+    stubs = [(np.array(m), np.array(e), a, b, [np.array(k) for k in cuts]) for m, e, a, b, cuts in spec["stubs"]]
+    hub = build_hub(spheres, stubs, 1e-6)
+    for pcurves in (False, True):
+        write_step(hub, tmp_path / "hub.step", pcurves=pcurves)
+        assert check_step(tmp_path / "hub.step", volume(hub), expected_faces=face_count(hub))["ok"]
+    planes_only = seams.cut_seam_frame
+    monkeypatch.setattr(fuse, "cut_seam_frame", lambda c, r, cuts, dirs, others=(): planes_only(c, r, cuts, dirs))
+    plain = _fused_hub(_hub_parts(spheres, stubs, -1), 0.0, _middle_discs(spheres, stubs))
+    for pcurves in (False, True):
+        write_step(plain, tmp_path / "plain.step", pcurves=pcurves)
+        assert not check_step(tmp_path / "plain.step", volume(plain))["ok"]

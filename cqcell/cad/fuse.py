@@ -191,7 +191,8 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
             # Seam and poles inside the skin that hides this sphere's far side.
             frame = max(hidden_seam_frames(hints[i]), key=lambda f: float(seam_clearance(dirs, *f).min()))
         elif alternative < 0:
-            frame = cut_seam_frame(c, r, sphere_cuts[i], dirs) if sphere_cuts[i] else sphere_frame(dirs)
+            others = spheres[:i] + spheres[i + 1 :]
+            frame = cut_seam_frame(c, r, sphere_cuts[i], dirs, others) if sphere_cuts[i] else sphere_frame(dirs)
         else:
             frames = pole_on_strut_frames(dirs)
             if alternative >= len(frames):
@@ -228,12 +229,15 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     its input and returns two solids where adding the same pieces one at a
     time gives one; so a failed one-shot fuse is retried incrementally, then
     both again with a small fuzzy value. If all of that fails, or the hub
-    would not read back from STEP (:mod:`cqcell.cad.seams`), the spheres of
+    would not read back from STEP (:mod:`cqcell.cad.seams`: checked where a
+    seam is cut in pieces, or trim planes cut a merged hub), the spheres of
     a merged hub are turned so that their seams run through material, and
     then each so that a pole lies inside a strut hole (up to three ways).
     """
     fallback = None
     discs = _middle_discs(spheres, stubs)
+    # Spheres cut both by trim planes and by each other leave the most room for the reader to go wrong.
+    cut_merged = len(spheres) > 1 and any(len(sp) > 3 and len(sp[3]) for sp in spheres)
     for alternative in (-1, -2, 0, 1, 2) if spheres else (-1,):
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
@@ -242,7 +246,7 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
             hub = _fused_hub(parts, fz, discs)
             if hub is None:
                 continue
-            if not seam_broken(hub) or reads_back(hub):
+            if not (cut_merged or seam_broken(hub)) or reads_back(hub):
                 return hub
             fallback = fallback if fallback is not None else hub
             break  # the same frame with a fuzzy value gives the same seam

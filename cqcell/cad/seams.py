@@ -98,7 +98,7 @@ def _depth(points: np.ndarray, spheres: list, stubs: list) -> np.ndarray:
     return out
 
 
-def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarray, others: list = ()) -> tuple[np.ndarray, np.ndarray]:
     """A frame for a sphere that trim cuts: both poles as far as they go from every cut circle and strut hole.
 
     A cut plane that passes near the sphere's centre removes most of a
@@ -112,7 +112,10 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
     open. So each pole is scored by its distance from the nearest cut circle
     (whether it lies on the kept side or not) and from the nearest strut
     axis, and the frame whose worse pole scores best wins; the seam then
-    turns as far from the strut holes as it goes.
+    turns as far from the strut holes as it goes. In a merged hub, each
+    other sphere cuts a cap as a plane does: a sphere of the two-body export
+    cut by one plane had a pole on its neighbour sphere's circle, and read
+    back as three faces of the wrong volume.
 
     Parameters
     ----------
@@ -122,8 +125,11 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
         The sphere's trim cuts (a cut keeps the union of n . x >= c over its rows).
     dirs : (j, 3) float
         Unit directions of the struts leaving the node.
+    others : list of (centre, radius)
+        The hub's other spheres.
     """
     centre = np.asarray(centre, float)
+    cuts = list(cuts) + [row[None, :] for row in _sphere_cuts(centre, radius, others)]
     removed = []  # the middle of each cut's removed cap, and of each pair's
     for cut in cuts:
         d = -(cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)).sum(axis=0)
@@ -146,6 +152,19 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
 
     best = axes[int(np.argmax(np.minimum(pole_score(axes), pole_score(-axes))))]
     return best, best_seam(best, dirs, 72)[1]
+
+
+def _sphere_cuts(centre: np.ndarray, radius: float, others: list) -> list[np.ndarray]:
+    """(4,) float rows n, c: the part of the sphere outside each other sphere that meets it, as n . x >= c."""
+    rows = []
+    for c2, r2 in others:
+        n = centre - np.asarray(c2, float)
+        dist = float(np.linalg.norm(n))
+        if not abs(radius - r2) < dist < radius + r2:
+            continue  # apart, or one inside the other: no circle on this sphere
+        # On the sphere |x - centre| = radius, |x - c2|^2 - r2^2 = radius^2 + 2 (x - centre) . n + dist^2 - r2^2.
+        rows.append(np.append(n, n @ centre - 0.5 * (radius**2 + dist**2 - r2**2)))
+    return rows
 
 
 def material_seam_frame(centre: np.ndarray, radius: float, others: list, stubs: list) -> tuple[np.ndarray, np.ndarray] | None:
