@@ -129,7 +129,7 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
         The hub's other spheres.
     """
     centre = np.asarray(centre, float)
-    cuts = list(cuts) + [row[None, :] for row in _sphere_cuts(centre, radius, others)]
+    cuts = list(cuts) + [row[None, :] for row in _sphere_cuts(centre, radius, others, cuts)]
     removed = []  # the middle of each cut's removed cap, and of each pair's
     for cut in cuts:
         d = -(cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)).sum(axis=0)
@@ -154,8 +154,8 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
     return best, best_seam(best, dirs, 72)[1]
 
 
-def _sphere_cuts(centre: np.ndarray, radius: float, others: list) -> list[np.ndarray]:
-    """(4,) float rows n, c: the part of the sphere outside each other sphere that meets it, as n . x >= c."""
+def _sphere_cuts(centre: np.ndarray, radius: float, others: list, cuts: list) -> list[np.ndarray]:
+    """(4,) float rows n, c: the part of the sphere outside each other sphere whose circle on it ``cuts`` keep, as n . x >= c."""
     rows = []
     for c2, r2 in others:
         n = centre - np.asarray(c2, float)
@@ -163,8 +163,25 @@ def _sphere_cuts(centre: np.ndarray, radius: float, others: list) -> list[np.nda
         if not abs(radius - r2) < dist < radius + r2:
             continue  # apart, or one inside the other: no circle on this sphere
         # On the sphere |x - centre| = radius, |x - c2|^2 - r2^2 = radius^2 + 2 (x - centre) . n + dist^2 - r2^2.
-        rows.append(np.append(n, n @ centre - 0.5 * (radius**2 + dist**2 - r2**2)))
+        row = np.append(n, n @ centre - 0.5 * (radius**2 + dist**2 - r2**2))
+        if _circle_kept(centre, radius, row, cuts):
+            rows.append(row)
     return rows
+
+
+def _circle_kept(centre: np.ndarray, radius: float, row: np.ndarray, cuts: list, samples: int = 72) -> bool:
+    """True when some of the circle n . x = c on the sphere lies on the side every cut keeps (a cut keeps the union of its rows)."""
+    n = row[:3] / np.linalg.norm(row[:3])
+    h = (row[3] / np.linalg.norm(row[:3])) - n @ centre  # the circle's plane, this far from the centre along n
+    rho = np.sqrt(max(radius**2 - h**2, 0.0))
+    u = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    t = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+    pts = centre + h * n + rho * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * np.cross(n, u))
+    kept = np.ones(samples, bool)
+    for cut in cuts:
+        kept &= (pts @ cut[:, :3].T >= cut[:, 3]).any(axis=1)
+    return bool(kept.any())
 
 
 def material_seam_frame(centre: np.ndarray, radius: float, others: list, stubs: list) -> tuple[np.ndarray, np.ndarray] | None:
