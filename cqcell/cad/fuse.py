@@ -246,7 +246,10 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
             hub = _fused_hub(parts, fz, discs)
             if hub is None:
                 continue
-            if not (cut_merged or seam_broken(hub)) or reads_back(hub):
+            broken = seam_broken(hub)
+            # Trimmed merged hubs that failed read back wrongly without parameter curves already (four of four on
+            # the plate and the two-body export), and the second file doubles the check's cost, a quarter of the plate's run.
+            if not (cut_merged or broken) or reads_back(hub, pcurves=(False, True) if broken else (False,)):
                 return hub
             fallback = fallback if fallback is not None else hub
             break  # the same frame with a fuzzy value gives the same seam

@@ -52,22 +52,23 @@ def seam_broken(shape: TopoDS_Shape) -> bool:
     return False
 
 
-def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5) -> bool:
-    """True when ``shape`` re-imports from STEP as the same number of valid solids of the same volume, with and without parameter curves.
+def reads_back(shape: TopoDS_Shape, rel_tol: float = 2e-5, pcurves: tuple[bool, ...] = (False, True)) -> bool:
+    """True when ``shape`` re-imports from STEP as the same number of valid solids of the same volume, without and with parameter curves.
 
     Files are written without the faces' parameter curves, and with them
     where the whole lattice does not read back otherwise
-    (:func:`~cqcell.cad.export.write_checked_step`), so a hub must survive
-    both. Rebuilding the curves moves a hub's volume by a few 1e-6; a face
+    (:func:`~cqcell.cad.export.write_checked_step`), so a hub with a cut
+    seam must survive both; ``pcurves`` narrows that to the files asked
+    for. Rebuilding the curves moves a hub's volume by a few 1e-6; a face
     rebuilt wrongly moves it by 1e-3 or more.
     """
     v = volume(shape)
     solids = count(shape, TopAbs_SOLID)  # a hub that trim cuts can be two pieces (where two layers meet)
-    for pcurves in (False, True):
+    for with_curves in pcurves:
         fd, path = tempfile.mkstemp(suffix=".step")
         os.close(fd)
         try:
-            write_step(shape, path, pcurves=pcurves)
+            write_step(shape, path, pcurves=with_curves)
             back = read_step(path)
         finally:
             os.unlink(path)
