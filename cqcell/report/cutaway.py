@@ -112,7 +112,7 @@ def cutaway_png(mesh: trimesh.Trimesh, surface, skin: float, far_from: float | N
     labels = [("skin", "skin")] + [("lattice", "lattice")] + ([("core", "core")] if core else [])
     ax.legend(handles=[Patch(color=_COLOURS[k], label=t) for k, t in labels], loc="upper right", fontsize=8)
     ax.set_aspect("equal")
-    fig.tight_layout()
-    fig.savefig(path)
+    fig.tight_layout()  # the section's aspect varies; one figure's layout costs little
+    fig.savefig(path, pil_kwargs={"compress_level": 1})
     plt.close(fig)
     return Path(path)

@@ -16,6 +16,22 @@ from ..mesh.quality import quad_skew_aspect, side_lengths  # noqa: E402
 _CMAP = "cividis"  # reads in greyscale
 
 
+# Fixed margins: tight_layout measured every tick label first, 0.6 s of the demo's 1.3 s of figures (2026-12-20).
+_MARGINS_3D = {"left": 0.0, "right": 1.0, "bottom": 0.02, "top": 0.95}
+_MARGINS_2D = {"left": 0.1, "right": 0.97, "bottom": 0.09, "top": 0.93}
+
+
+def _save(fig, path, margins: dict | None = None) -> None:
+    """Write ``fig`` to ``path`` as a PNG and close it.
+
+    zlib's fastest level: the default (6) took 0.3 s of the demo's figures,
+    for files about a third smaller.
+    """
+    fig.subplots_adjust(**(margins or _MARGINS_3D))
+    fig.savefig(path, pil_kwargs={"compress_level": 1})
+    plt.close(fig)
+
+
 def _axes3d(fig, pos=111, title=""):
     ax = fig.add_subplot(pos, projection="3d")
     ax.set_title(title, fontsize=11)
@@ -57,9 +73,7 @@ def partitions_png(surface, labels: np.ndarray, path) -> None:
     ax.add_collection3d(pc)
     _equal(ax, surface.vertices)
     _view(ax, surface.offset_normals.mean(axis=0))
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
@@ -70,9 +84,7 @@ def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
     ax.add_collection3d(Poly3DCollection(polys, facecolors=colors, edgecolors="#252525", linewidths=0.3))
     _equal(ax, mesh.points)
     _view(ax, None)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def offset_png(mesh, offset_points: np.ndarray, path, scale: np.ndarray | None = None) -> None:
@@ -99,9 +111,7 @@ def offset_png(mesh, offset_points: np.ndarray, path, scale: np.ndarray | None =
         ax.add_collection3d(Poly3DCollection(opolys, facecolors=(0.2, 0.4, 0.8, 0.25), edgecolors=(0.1, 0.2, 0.6, 0.6), linewidths=0.2))
     _equal(ax, np.vstack([mesh.points, offset_points]))
     _view(ax, None)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def flattened_png(patch, path, title="Flattened partition with the grid") -> None:
@@ -117,9 +127,7 @@ def flattened_png(patch, path, title="Flattened partition with the grid") -> Non
     ax.set_ylabel("v")
     ax.set_title(title)
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path, _MARGINS_2D)
 
 
 def lattice_png(graph, path, title="Lattice") -> None:
@@ -132,9 +140,7 @@ def lattice_png(graph, path, title="Lattice") -> None:
     ax.add_collection3d(lc)
     _equal(ax, graph.nodes)
     _view(ax, None)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def histograms_png(mesh, offset_points: np.ndarray, cell_size: float, distance: float, path) -> None:
@@ -159,9 +165,7 @@ def histograms_png(mesh, offset_points: np.ndarray, cell_size: float, distance: 
         ax.ticklabel_format(axis="x", useOffset=False)
         ax.set_xlabel(label)
         ax.set_ylabel("count")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path, {**_MARGINS_2D, "hspace": 0.3, "wspace": 0.25})
 
 
 _SWEEP_AXES = {"cell_size": "cell size", "cell": "cell", "strut_diameter": "strut diameter"}
