@@ -141,3 +141,49 @@ def test_patch_mesh_conforms_across_every_shared_curve(thesis):
     skew, ar = quad_skew_aspect(m.points[m.quads])
     skew_g, ar_g = quad_skew_aspect(grid.points[grid.quads])
     assert skew.mean() < skew_g.mean() and ar.mean() < ar_g.mean() and ar.mean() < 1.05
+
+
+def _flat_polygon(n: int, radius: float, rings: int = 12) -> np.ndarray:
+    """(t, 3, 3) float: a regular n-gon in the plane z = 0, as a fan of finely split triangles."""
+    ang = 2 * np.pi * np.arange(n) / n
+    corners = radius * np.c_[np.cos(ang), np.sin(ang), np.zeros(n)]
+    tris = []
+    for k in range(n):
+        a, b = corners[k], corners[(k + 1) % n]
+        # The fan triangle (centre, a, b) split into rings^2 triangles.
+        P = lambda i, j: (i * a + j * b) / rings  # noqa: E731
+        for i in range(rings):
+            for j in range(rings - i):
+                tris.append([P(i, j), P(i + 1, j), P(i, j + 1)])
+                if i + j < rings - 1:
+                    tris.append([P(i + 1, j), P(i + 1, j + 1), P(i, j + 1)])
+    return np.array(tris)
+
+
+def test_ngon_counts_split_each_side_at_its_spokes():
+    from cqcell.mesh.ngon_patches import spoke_counts
+
+    assert spoke_counts(np.array([5, 7, 6])).tolist() == [4, 2, 3]  # side k = s(k-1) + s(k+1)
+    assert spoke_counts(np.array([5, 7, 7])) is None  # an odd total has no split
+    s = spoke_counts(np.array([4, 5, 6, 5, 6, 4]))  # six sides: two triples of alternate spokes
+    assert s is not None and all(s[(k - 1) % 6] + s[(k + 1) % 6] == c for k, c in enumerate([4, 5, 6, 5, 6, 4]))
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_a_flat_triangle_and_pentagon_mesh_in_conforming_quads_only(n):
+    """One partition with n corners, split into n structured quads on the surface's interval assignment."""
+    from cqcell.config import Config, Mesher
+    from cqcell.inputs import prepare
+    from cqcell.mesh.build import build_surface_mesh
+
+    tris = _flat_polygon(n, 3.0)
+    cfg = Config(cell_size=0.5, offset=0.25)
+    s = prepare(tris, cfg).surface
+    m = build_surface_mesh(s, None, 0.5, cfg.angle_criterion, mesher=Mesher.PATCHES)
+    assert len(m.tris) == 0 and len(m.quads) > 0
+    assert not any(m.conformity().values()), m.conformity()
+    p = m.points[m.quads]
+    area = 0.5 * np.abs(np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])[:, 2]).sum()
+    assert area == pytest.approx(0.5 * n * 9.0 * np.sin(2 * np.pi / n), rel=1e-6)
+    skew, _ = quad_skew_aspect(p)
+    assert skew.mean() < (15.0 if n == 3 else 10.0)

@@ -79,7 +79,7 @@ def test_the_relaxation_squares_up_the_patches_without_moving_them_off_the_surfa
     from cqcell.config import Flattening
     from cqcell.mesh import build
 
-    raw = build._principal_mesh(dome, 0.11, Flattening.LSCM, True)
+    raw = build._principal_meshes(dome, 0.11, Flattening.LSCM, True)[0]
     relaxed = build._relaxed(dome, raw, 0.11)
     assert np.array_equal(raw.quads, relaxed.quads)
     s0, a0 = quad_skew_aspect(raw.points[raw.quads])

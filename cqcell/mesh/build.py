@@ -17,6 +17,7 @@ from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners,
 from .grid import Patch, mesh_partition
 from .holes import HoledPlate, find_holed_plates, hole_counts, holed_plate_partition
 from .matching import BoundaryLines, match_boundaries, zip_cracks
+from .ngon_patches import NgonSides, find_ngons, ngon_partition
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
 from .patches import coons_partition, find_patches, interval_counts
@@ -137,13 +138,10 @@ def build_surface_mesh(
     mesher = Mesher(mesher)
     candidates = []
     if mesher is not Mesher.GRID:
-        patched = _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs)
-        if patched is not None:
-            candidates.append(_relaxed(surface, patched, L))
+        structured = _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs)
         if not snap_to_samples:
-            principal = _principal_mesh(surface, L, flattening, merge_pairs, parts)
-            if principal is not None:
-                candidates.append(_relaxed(surface, principal, L))
+            structured += _principal_meshes(surface, L, flattening, merge_pairs, parts)
+        candidates.extend(_relaxed(surface, mesh, L) for mesh in structured)
     if mesher is not Mesher.PATCHES or not candidates:
         # Grid spacing matched to the boundary nodes is exact on developable partitions and can
         # stretch cells on doubly curved ones: build both and keep the better mesh.
@@ -154,31 +152,43 @@ def build_surface_mesh(
     return min(candidates, key=lambda mesh: mesh_score(mesh, L))
 
 
-def _patch_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs) -> SurfaceMesh | None:
-    """Four-sided partitions and plates with holes as structured patches on one interval assignment.
+def _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs) -> list[SurfaceMesh]:
+    """Four-sided partitions and plates with holes as structured patches on one interval assignment; then with 3-, 5- and 6-sided ones too.
 
-    None when there are none, or no assignment satisfies them.
+    Empty when there are no patches, or no assignment satisfies them. The
+    n-gons (:mod:`cqcell.mesh.ngon_patches`) give a second mesh, not a
+    replacement: they change the counts of their neighbours' sides, which
+    made the whole mesh score worse on the spot scan and better on fandisk
+    and the rocker arm.
     """
     flat: dict = {}
     found = find_patches(surface, parts, nodes, flattening, flat)
     plates = find_holed_plates(surface, parts, nodes, flattening, flat, L)
+    ngons = find_ngons(surface, parts, nodes, flattening, flat, {ps.partition for ps in found} | {pl.outline.partition for pl in plates})
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
-    def counts_for(plates):
+    def counts_for(plates, ngons):
         try:
-            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas)
+            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, ngons)
         except MeshError:
             return None
 
-    counts = counts_for(plates) if plates else None
+    def mesh_of(plates, ngons, counts):
+        patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
+        structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates} | {ng.partition: ng for ng in ngons}
+        return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
+
+    out = []
+    counts = counts_for(plates, []) if plates else None
     if counts is None:
         plates = []  # holes whose counts no assignment meets are left to the grid mesher
-        counts = counts_for([]) if found else None
-    if counts is None:
-        return None
-    patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
-    structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates}
-    return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
+        counts = counts_for([], []) if found else None
+    if counts is not None:
+        out.append(mesh_of(plates, [], counts))
+    with_ngons = counts_for(plates, ngons) if ngons else None
+    if with_ngons is not None:
+        out.append(mesh_of(plates, ngons, with_ngons))
+    return out
 
 
 def _relaxed(surface: Surface, mesh: SurfaceMesh, L: float) -> SurfaceMesh:
@@ -201,23 +211,24 @@ def _relaxed(surface: Surface, mesh: SurfaceMesh, L: float) -> SurfaceMesh:
     return relaxed if mesh_score(relaxed, L) < mesh_score(mesh, L) else mesh
 
 
-def _principal_mesh(surface, L, flattening, merge_pairs, base: Partitions | None = None) -> SurfaceMesh | None:
-    """Structured patches on the polycube-like partitions (:mod:`cqcell.mesh.principal`), lifted to ``surface``.
+def _principal_meshes(surface, L, flattening, merge_pairs, base: Partitions | None = None) -> list[SurfaceMesh]:
+    """Structured patches on the polycube-like partitions (:mod:`cqcell.mesh.principal`), lifted to ``surface`` (:func:`_patch_meshes`).
 
-    None when it gives the partitions ``base`` already has, or no patch
+    Empty when it gives the partitions ``base`` already has, or no patch
     layout exists on it.
     """
     cut, parts = principal_partition(surface, L)
     if base is not None and not cut.changed and np.array_equal(parts.labels, base.labels):
-        return None
+        return []
     nodes = boundary_nodes(cut.surface, parts.labels, L)
-    mesh = _patch_mesh(cut.surface, None, parts, nodes, L, flattening, False, merge_pairs)
-    if mesh is None:
-        return None
-    kind, ref = cut.lift(mesh.kind, mesh.ref)
-    return dataclasses.replace(
-        mesh, kind=kind.astype(mesh.kind.dtype), ref=ref, partitions=cut.partitions_on_input(parts, len(surface.faces))
-    )
+    out = []
+    for mesh in _patch_meshes(cut.surface, None, parts, nodes, L, flattening, False, merge_pairs):
+        kind, ref = cut.lift(mesh.kind, mesh.ref)
+        lifted = dataclasses.replace(
+            mesh, kind=kind.astype(mesh.kind.dtype), ref=ref, partitions=cut.partitions_on_input(parts, len(surface.faces))
+        )
+        out.append(lifted)
+    return out
 
 
 def without_elements(mesh: SurfaceMesh, drop: np.ndarray) -> SurfaceMesh:
@@ -269,6 +280,8 @@ def _shared_mesh(
         patch = None
         if isinstance(structured.get(p), HoledPlate):
             patch = holed_plate_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
+        elif isinstance(structured.get(p), NgonSides):
+            patch = ngon_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif p in structured:
             patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         if patch is None:

@@ -83,10 +83,10 @@ def chain_of_pairs(nodes: BoundaryNodes) -> dict[tuple[int, int], int]:
     return out
 
 
-def four_sides(
+def corner_sides(
     ring: np.ndarray, puv: np.ndarray, nodes: BoundaryNodes, pair_chain: dict, orientation: float = 0.0
 ) -> tuple[np.ndarray, list[list[int]]] | None:
-    """The four corners and sides of a boundary loop, or None when it is not four-sided.
+    """The corners of a boundary loop and the boundary lines between them, or None when it has a bend that is no corner.
 
     Parameters
     ----------
@@ -101,24 +101,22 @@ def four_sides(
 
     Returns
     -------
-    corners : (4,) int
-        Positions in ``ring``.
-    sides : list of 4 lists of int
-        Boundary lines from corner k to corner k + 1.
+    corners : (n,) int
+        Positions in ``ring`` of the boundary-line corners that turn by more than :data:`PATCH_CORNER`.
+    sides : list of n lists of int
+        Boundary lines from corner k to corner k + 1, each line on one side only.
     """
-    if len(ring) < 4:
-        return None
     if orientation == 0.0:
         orientation = np.sign(loop_area(puv))
     turn = _turns(puv) * orientation
     corner = (turn > PATCH_CORNER) & nodes.is_corner[ring]
     bent = (np.abs(turn) > STRAIGHT) & ~corner
-    if np.count_nonzero(corner) != 4 or bent.any():
+    if np.count_nonzero(corner) < 3 or bent.any():
         return None
     at = np.flatnonzero(corner)
     sides = []
-    for k in range(4):
-        a, b = at[k], at[(k + 1) % 4]
+    for k in range(len(at)):
+        a, b = at[k], at[(k + 1) % len(at)]
         idx = np.arange(a, b + 1) if b > a else np.r_[np.arange(a, len(ring)), np.arange(0, b + 1)]
         side: list[int] = []
         for x, y in zip(ring[idx[:-1]].tolist(), ring[idx[1:]].tolist()):
@@ -130,6 +128,19 @@ def four_sides(
         sides.append(side)
     if len({c for s in sides for c in s}) != sum(len(s) for s in sides):
         return None  # a line on two sides of one patch (a slit) cannot be structured
+    return at, sides
+
+
+def four_sides(
+    ring: np.ndarray, puv: np.ndarray, nodes: BoundaryNodes, pair_chain: dict, orientation: float = 0.0
+) -> tuple[np.ndarray, list[list[int]]] | None:
+    """The four corners and sides of a boundary loop (:func:`corner_sides`), or None when it is not four-sided or tapers too much."""
+    if len(ring) < 4:
+        return None
+    got = corner_sides(ring, puv, nodes, pair_chain, orientation)
+    if got is None or len(got[0]) != 4:
+        return None
+    at, sides = got
     length = [float(nodes.chain_lengths[s].sum()) for s in sides]
     if max(length[0], length[2]) > TAPER * min(length[0], length[2]) or max(length[1], length[3]) > TAPER * min(length[1], length[3]):
         return None
@@ -179,6 +190,7 @@ def interval_counts(
     cell_size: float,
     fixed: list[tuple[list[int], int]] = (),
     areas: dict[int, float] | None = None,
+    ngons: list = (),
 ) -> np.ndarray:
     """(c,) int: segments per boundary line that make every patch's opposite sides agree.
 
@@ -191,7 +203,12 @@ def interval_counts(
     areas : dict or None
         Area of each plain patch's partition: its counts then follow its
         mean spans (:func:`mean_spans`) where the sides leave a choice.
+    ngons : list of NgonSides
+        Three-, five- and six-sided partitions (:mod:`cqcell.mesh.ngon_patches`):
+        their spokes are counted too, as unknowns after the boundary lines.
     """
+    from .ngon_patches import ngon_constraints
+
     equal, spans = [], []
     for ps in patches:
         equal.extend(quad_constraints(ps.chains))
@@ -200,7 +217,12 @@ def interval_counts(
             spans.extend([2 * m[0], 2 * m[1]])
         else:
             spans.extend([None, None])
-    return assign_intervals(Layout(nodes.chain_lengths, equal, fixed=list(fixed), spans=spans), cell_size, nodes.fewest_pieces)
+    c = len(nodes.chain_lengths)
+    sided, spokes = ngon_constraints(list(ngons), c)
+    equal.extend(sided)
+    spans.extend([None] * len(sided))
+    layout = Layout(np.r_[nodes.chain_lengths, spokes], equal, fixed=list(fixed), spans=spans)
+    return assign_intervals(layout, cell_size, np.r_[nodes.fewest_pieces, np.ones(len(spokes), np.int64)])[:c]
 
 
 @dataclass(frozen=True)
