@@ -41,7 +41,7 @@ from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
-from .seams import cut_seam_frame, material_seam_frame, reads_back, seam_broken
+from .seams import cut_seam_frame, kept_sphere_cuts, material_seam_frame, reads_back, seam_broken
 from .solids import (
     count,
     is_valid,
@@ -236,8 +236,12 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """
     fallback = None
     discs = _middle_discs(spheres, stubs)
-    # Spheres cut both by trim planes and by each other leave the most room for the reader to go wrong.
-    cut_merged = len(spheres) > 1 and any(len(sp) > 3 and len(sp[3]) for sp in spheres)
+    # A sphere cut both by trim planes and by a neighbour's circle that the cuts keep leaves the reader the most room
+    # to go wrong: the three such hubs of the plate that read back wrongly, of 64 (and 194 merged hubs with cuts).
+    balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
+    cut_merged = any(
+        len(sp) > 3 and len(sp[3]) and kept_sphere_cuts(*balls[i], balls[:i] + balls[i + 1 :], sp[3]) for i, sp in enumerate(spheres)
+    )
     for alternative in (-1, -2, 0, 1, 2) if spheres else (-1,):
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:

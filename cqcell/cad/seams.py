@@ -130,7 +130,7 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
         The hub's other spheres.
     """
     centre = np.asarray(centre, float)
-    cuts = list(cuts) + [row[None, :] for row in _sphere_cuts(centre, radius, others, cuts)]
+    cuts = list(cuts) + [row[None, :] for row in kept_sphere_cuts(centre, radius, others, cuts)]
     removed = []  # the middle of each cut's removed cap, and of each pair's
     for cut in cuts:
         d = -(cut[:, :3] / np.linalg.norm(cut[:, :3], axis=1, keepdims=True)).sum(axis=0)
@@ -155,7 +155,7 @@ def cut_seam_frame(centre: np.ndarray, radius: float, cuts: list, dirs: np.ndarr
     return best, best_seam(best, dirs, 72)[1]
 
 
-def _sphere_cuts(centre: np.ndarray, radius: float, others: list, cuts: list) -> list[np.ndarray]:
+def kept_sphere_cuts(centre: np.ndarray, radius: float, others: list, cuts: list) -> list[np.ndarray]:
     """(4,) float rows n, c: the part of the sphere outside each other sphere whose circle on it ``cuts`` keep, as n . x >= c."""
     rows = []
     for c2, r2 in others:
