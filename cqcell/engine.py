@@ -31,7 +31,7 @@ _PRELOAD = ("cqcell.workerinit",)
 
 
 @contextlib.contextmanager
-def _main_hidden() -> Iterator[None]:
+def main_hidden() -> Iterator[None]:
     """``__main__`` looks like an interactive session while workers spawn.
 
     A spawned process re-imports the caller's main script, and a script
@@ -119,7 +119,7 @@ class Engine:
         logging.getLogger("distributed").setLevel(logging.ERROR)
         before = set(SpecCluster._instances)
         try:
-            with _main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
+            with main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
                 self._cluster = LocalCluster(
                     n_workers=self.size,
                     threads_per_worker=1,

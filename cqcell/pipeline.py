@@ -66,6 +66,7 @@ class Result:
     stl_mesh: object | None = None  # trimesh.Trimesh
     stl_check: object | None = None  # cqcell.mesh_out.stl.MeshCheck of stl_mesh
     pending_step_check: object | None = None  # _StepCheck: the re-import check of a written lattice.step
+    pending_figures: object | None = None  # cqcell.report.background.FigureJob: figures drawn beside the STL stage
     report: dict = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
     prepared: Prepared | None = None
@@ -705,7 +706,15 @@ def write_outputs(
                 fem = solve_compression(model)
             res.report["fem"] = fem
             files.write_json(stage.path("fem.json"), fem)
-    if figures:
+    if figures and res.pending_figures is not None:
+        from .report.figures import cutaway_figure
+
+        with _timed(res.report, "figures_wait"):
+            res.pending_figures.result()
+        res.pending_figures = None
+        with _timed(res.report, "figures"):
+            cutaway_figure(res, stage.tmp)
+    elif figures:
         from .report.figures import write_figures
 
         with _timed(res.report, "figures"):
@@ -845,6 +854,12 @@ def run(
             if cfg.target_density is not None and until is Stage.LATTICE:
                 solve_density(res, cfg.target_density)
         if until is Stage.LATTICE:
+            if stage is not None and figures and cfg.stl_only:
+                # The STL stage runs in this process alone: the figures take the other core meanwhile.
+                from .report.background import FigureJob
+                from .report.figures import figure_inputs
+
+                res.pending_figures = FigureJob(figure_inputs(res), stage.tmp)
             solid_stage(res, progress, stage, engine)
         if stage is not None:
             write_outputs(res, stage, figures=figures, engine=engine, started=started)
@@ -853,6 +868,8 @@ def run(
     except BaseException:
         if res is not None and res.pending_step_check is not None:
             res.pending_step_check.cancel()
+        if res is not None and res.pending_figures is not None:
+            res.pending_figures.cancel()
         if stage is not None:
             stage.abort()
         raise

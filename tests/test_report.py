@@ -136,3 +136,27 @@ def test_page_in_chromium_draws_the_lattice(run_dir, tmp_path):
     background = np.array([0xF4, 0xF5, 0xF7], float)
     drawn = np.any(np.abs(px - background) > 30, axis=2).mean()
     assert 0.005 < drawn < 0.9, drawn  # the lattice covers part of the canvas, not none of it and not all
+
+
+def test_an_stl_only_run_draws_its_figures_in_a_second_process(tmp_path):
+    from cqcell.config import Config
+    from cqcell.pipeline import run
+    from cqcell.shapes import half_cylinder
+
+    res = run(half_cylinder(), Config(cell_size=0.5, offset=0.4, stl_only=True), tmp_path / "o")
+    assert res.pending_figures is None and "figures_wait" in res.report["timings_s"]
+    for name in ("partitions", "flattened", "mesh", "offset", "histograms", "lattice"):
+        assert (tmp_path / "o" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "lattice.png" in (tmp_path / "o" / "report.html").read_text()
+
+
+def test_a_figure_job_reports_a_failed_drawing_and_stops_when_cancelled(tmp_path):
+    from types import SimpleNamespace
+
+    from cqcell.report.background import FigureJob
+
+    with pytest.raises(RuntimeError, match="not drawn .*AttributeError"):
+        FigureJob(SimpleNamespace(), tmp_path).result()  # inputs without arrays
+    job = FigureJob(SimpleNamespace(), tmp_path)
+    job.cancel()
+    assert not job._proc.is_alive()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import matplotlib
 
@@ -208,37 +209,73 @@ def sweep_plots(rows: list[dict], parameters: list[str], out_dir) -> list[Path]:
     return paths
 
 
-def write_figures(res, out_dir) -> list[Path]:
-    """All figures of a finished run into ``out_dir``."""
+def figure_inputs(res) -> SimpleNamespace:
+    """The arrays the figures of a run draw, and nothing else: small enough to send to another process.
+
+    The cutaway is not among them: it needs the finished lattice mesh.
+    """
+    mesh = res.mesh
+    largest = max(range(len(mesh.patches)), key=lambda k: len(mesh.patches[k].grid_uv))
+    patch = mesh.patches[largest]
+    graph = res.graph if res.graph is not None and len(res.graph.radii) else None
+    return SimpleNamespace(
+        surface=SimpleNamespace(vertices=res.surface.vertices, faces=res.surface.faces, offset_normals=res.surface.offset_normals),
+        labels=mesh.partitions.labels,
+        largest=largest,
+        patch=SimpleNamespace(uv_vertices=patch.uv_vertices, uv_faces=patch.uv_faces, grid_uv=patch.grid_uv, node_uv=patch.node_uv),
+        mesh=SimpleNamespace(points=mesh.points, quads=mesh.quads, tris=mesh.tris),
+        first_layer=res.offsets.layers[0],
+        last_layer=res.offsets.layers[-1],
+        scale=res.offsets.scale,
+        cell_size=res.config.cell_size,
+        offset=res.config.offset,
+        graph=None if graph is None else SimpleNamespace(nodes=graph.nodes, struts=graph.struts, height=graph.height, radii=graph.radii),
+        cell=None if res.template is None else res.template.name,
+    )
+
+
+def draw_figures(inputs: SimpleNamespace, out_dir) -> list[Path]:
+    """The figures of :func:`figure_inputs` into ``out_dir``; every one but the cutaway."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     p = out / "partitions.png"
-    partitions_png(res.surface, res.mesh.partitions.labels, p)
+    partitions_png(inputs.surface, inputs.labels, p)
     paths.append(p)
-    largest = max(range(len(res.mesh.patches)), key=lambda k: len(res.mesh.patches[k].grid_uv))
     p = out / "flattened.png"
-    flattened_png(res.mesh.patches[largest], p, f"Partition {largest} flattened, grid side {res.config.cell_size:g}")
+    flattened_png(inputs.patch, p, f"Partition {inputs.largest} flattened, grid side {inputs.cell_size:g}")
     paths.append(p)
     p = out / "mesh.png"
-    mesh_png(res.mesh, p)
+    mesh_png(inputs.mesh, p)
     paths.append(p)
     p = out / "offset.png"
-    offset_png(res.mesh, res.offsets.layers[-1], p, res.offsets.scale)
+    offset_png(inputs.mesh, inputs.last_layer, p, inputs.scale)
     paths.append(p)
     p = out / "histograms.png"
-    histograms_png(res.mesh, res.offsets.layers[0], res.config.cell_size, res.config.offset, p)
+    histograms_png(inputs.mesh, inputs.first_layer, inputs.cell_size, inputs.offset, p)
     paths.append(p)
-    sk = getattr(res, "skins", None)
-    if sk is not None and sk.any and res.stl_mesh is not None:
-        from .cutaway import cutaway_png
-
-        far = sk.height - sk.inner if sk.inner > 0 else None
-        paths.append(
-            cutaway_png(res.stl_mesh, res.surface, sk.outer, far, sk.core is not None and sk.core.value == "solid", out / "cutaway.png")
-        )
-    if res.graph is not None and len(res.graph.radii):
+    if inputs.graph is not None:
         p = out / "lattice.png"
-        lattice_png(res.graph, p, f"Lattice '{res.template.name}'")
+        lattice_png(inputs.graph, p, f"Lattice '{inputs.cell}'")
         paths.append(p)
     return paths
+
+
+def cutaway_figure(res, out_dir) -> Path | None:
+    """The section through skin, lattice and core of a skinned run (None without skins or without the lattice mesh)."""
+    sk = getattr(res, "skins", None)
+    if sk is None or not sk.any or res.stl_mesh is None:
+        return None
+    from .cutaway import cutaway_png
+
+    far = sk.height - sk.inner if sk.inner > 0 else None
+    return cutaway_png(
+        res.stl_mesh, res.surface, sk.outer, far, sk.core is not None and sk.core.value == "solid", Path(out_dir) / "cutaway.png"
+    )
+
+
+def write_figures(res, out_dir) -> list[Path]:
+    """All figures of a finished run into ``out_dir``."""
+    paths = draw_figures(figure_inputs(res), out_dir)
+    cut = cutaway_figure(res, out_dir)
+    return paths + ([cut] if cut is not None else [])
