@@ -15,6 +15,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noq
 from ..mesh.quality import quad_skew_aspect, side_lengths  # noqa: E402
 
 _CMAP = "cividis"  # reads in greyscale
+_DPI = 110  # 770 x 660 pixels for the 3-D views; 130 took a fifth longer to draw and encode
 
 
 # Fixed margins: tight_layout measured every tick label first, 0.6 s of the demo's 1.3 s of figures (2026-12-20).
@@ -66,7 +67,7 @@ def _polygons(points: np.ndarray, mesh) -> list[np.ndarray]:
 
 
 def partitions_png(surface, labels: np.ndarray, path) -> None:
-    fig = plt.figure(figsize=(7, 6), dpi=130)
+    fig = plt.figure(figsize=(7, 6), dpi=_DPI)
     ax = _axes3d(fig, title=f"Partitions ({labels.max() + 1})")
     cmap = plt.get_cmap("tab20")
     colors = cmap(labels % 20)
@@ -78,7 +79,7 @@ def partitions_png(surface, labels: np.ndarray, path) -> None:
 
 
 def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
-    fig = plt.figure(figsize=(7, 6), dpi=130)
+    fig = plt.figure(figsize=(7, 6), dpi=_DPI)
     ax = _axes3d(fig, title=f"{title}: {len(mesh.quads)} quads, {len(mesh.tris)} triangles")
     polys = _polygons(mesh.points, mesh)
     colors = ["#d9d9d9"] * len(mesh.quads) + ["#e6550d"] * len(mesh.tris)
@@ -90,7 +91,7 @@ def mesh_png(mesh, path, title="Surface mesh (triangles highlighted)") -> None:
 
 def offset_png(mesh, offset_points: np.ndarray, path, scale: np.ndarray | None = None) -> None:
     """Surface and offset mesh; with ``scale`` (n,), offset elements of a thinned layer are coloured by the fraction kept."""
-    fig = plt.figure(figsize=(7, 6), dpi=130)
+    fig = plt.figure(figsize=(7, 6), dpi=_DPI)
     polys = _polygons(mesh.points, mesh)
     opolys = _polygons(offset_points, mesh)
     kept = None if scale is None else np.array([scale[e].mean() for e in list(mesh.quads) + list(mesh.tris)])
@@ -116,7 +117,7 @@ def offset_png(mesh, offset_points: np.ndarray, path, scale: np.ndarray | None =
 
 
 def flattened_png(patch, path, title="Flattened partition with the grid") -> None:
-    fig, ax = plt.subplots(figsize=(7, 6), dpi=130)
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=_DPI)
     uv = patch.uv_vertices
     ax.triplot(uv[:, 0], uv[:, 1], patch.uv_faces, color="#969696", linewidth=0.4)
     if len(patch.grid_uv):
@@ -132,7 +133,7 @@ def flattened_png(patch, path, title="Flattened partition with the grid") -> Non
 
 
 def lattice_png(graph, path, title="Lattice") -> None:
-    fig = plt.figure(figsize=(8, 7), dpi=130)
+    fig = plt.figure(figsize=(8, 7), dpi=_DPI)
     ax = _axes3d(fig, title=f"{title}: {len(graph.nodes)} nodes, {len(graph.struts)} struts")
     seg = graph.nodes[graph.struts]
     h = graph.height[graph.struts].mean(axis=1)
@@ -148,7 +149,7 @@ def histograms_png(mesh, offset_points: np.ndarray, cell_size: float, distance: 
     skew, ar = quad_skew_aspect(mesh.points[mesh.quads])
     sides = side_lengths(mesh.points, mesh.quads).ravel() / cell_size
     dist = np.linalg.norm(offset_points - mesh.points, axis=1) / distance
-    fig, axs = plt.subplots(2, 2, figsize=(9, 7), dpi=130)
+    fig, axs = plt.subplots(2, 2, figsize=(9, 7), dpi=_DPI)
     for ax, data, label in (
         (axs[0, 0], skew, "quad skew (degrees, eq 4-1)"),
         (axs[0, 1], ar, "quad aspect ratio (eq 4-6)"),
@@ -186,7 +187,7 @@ def sweep_plots(rows: list[dict], parameters: list[str], out_dir) -> list[Path]:
         values = list(dict.fromkeys(r[name] for r in rows))
         x_of = (lambda v: values.index(v)) if name == "cell" else float
         stiff = any(r.get("stiffness") not in (None, "") for r in rows)
-        fig, axes = plt.subplots(1, 2 if stiff else 1, figsize=(11 if stiff else 6.5, 4.5), dpi=130, squeeze=False)
+        fig, axes = plt.subplots(1, 2 if stiff else 1, figsize=(11 if stiff else 6.5, 4.5), dpi=_DPI, squeeze=False)
         for key, rs in series.items():
             label = ", ".join(f"{_SWEEP_AXES[k]} {v:g}" if isinstance(v, float) else str(v) for k, v in zip(others, key)) or None
             xs = [x_of(r[name]) for r in rs]
