@@ -138,9 +138,12 @@ def build_surface_mesh(
     mesher = Mesher(mesher)
     candidates = []
     if mesher is not Mesher.GRID:
-        structured = _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs)
+        # The n-gon meshes only where patches are asked for: on fandisk they scored better but crowded the cells,
+        # and the default strut diameter fell by 23 %.
+        ngons = mesher is Mesher.PATCHES
+        structured = _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, ngons)
         if not snap_to_samples:
-            structured += _principal_meshes(surface, L, flattening, merge_pairs, parts)
+            structured += _principal_meshes(surface, L, flattening, merge_pairs, parts, ngons)
         candidates.extend(_relaxed(surface, mesh, L) for mesh in structured)
     if mesher is not Mesher.PATCHES or not candidates:
         # Grid spacing matched to the boundary nodes is exact on developable partitions and can
@@ -152,8 +155,10 @@ def build_surface_mesh(
     return min(candidates, key=lambda mesh: mesh_score(mesh, L))
 
 
-def _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs) -> list[SurfaceMesh]:
-    """Four-sided partitions and plates with holes as structured patches on one interval assignment; then with 3-, 5- and 6-sided ones too.
+def _patch_meshes(
+    surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, with_ngons: bool = False
+) -> list[SurfaceMesh]:
+    """Four-sided partitions and plates with holes as structured patches on one interval assignment; ``with_ngons``, then with 3-, 5- and 6-sided ones too.
 
     Empty when there are no patches, or no assignment satisfies them. The
     n-gons (:mod:`cqcell.mesh.ngon_patches`) give a second mesh, not a
@@ -164,7 +169,8 @@ def _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples
     flat: dict = {}
     found = find_patches(surface, parts, nodes, flattening, flat)
     plates = find_holed_plates(surface, parts, nodes, flattening, flat, L)
-    ngons = find_ngons(surface, parts, nodes, flattening, flat, {ps.partition for ps in found} | {pl.outline.partition for pl in plates})
+    skip = {ps.partition for ps in found} | {pl.outline.partition for pl in plates}
+    ngons = find_ngons(surface, parts, nodes, flattening, flat, skip) if with_ngons else []
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
     def counts_for(plates, ngons):
@@ -211,7 +217,7 @@ def _relaxed(surface: Surface, mesh: SurfaceMesh, L: float) -> SurfaceMesh:
     return relaxed if mesh_score(relaxed, L) < mesh_score(mesh, L) else mesh
 
 
-def _principal_meshes(surface, L, flattening, merge_pairs, base: Partitions | None = None) -> list[SurfaceMesh]:
+def _principal_meshes(surface, L, flattening, merge_pairs, base: Partitions | None = None, with_ngons: bool = False) -> list[SurfaceMesh]:
     """Structured patches on the polycube-like partitions (:mod:`cqcell.mesh.principal`), lifted to ``surface`` (:func:`_patch_meshes`).
 
     Empty when it gives the partitions ``base`` already has, or no patch
@@ -222,7 +228,7 @@ def _principal_meshes(surface, L, flattening, merge_pairs, base: Partitions | No
         return []
     nodes = boundary_nodes(cut.surface, parts.labels, L)
     out = []
-    for mesh in _patch_meshes(cut.surface, None, parts, nodes, L, flattening, False, merge_pairs):
+    for mesh in _patch_meshes(cut.surface, None, parts, nodes, L, flattening, False, merge_pairs, with_ngons):
         kind, ref = cut.lift(mesh.kind, mesh.ref)
         lifted = dataclasses.replace(
             mesh, kind=kind.astype(mesh.kind.dtype), ref=ref, partitions=cut.partitions_on_input(parts, len(surface.faces))
