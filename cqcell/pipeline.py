@@ -706,15 +706,21 @@ def write_outputs(
                 fem = solve_compression(model)
             res.report["fem"] = fem
             files.write_json(stage.path("fem.json"), fem)
+    drawn = False
     if figures and res.pending_figures is not None:
         from .report.figures import cutaway_figure
 
         with _timed(res.report, "figures_wait"):
-            res.pending_figures.result()
+            try:
+                res.pending_figures.result()
+                drawn = True
+            except RuntimeError as exc:  # the second process died or failed: draw here, where its error would show
+                log.warning("%s; drawing them again in this process", exc)
         res.pending_figures = None
-        with _timed(res.report, "figures"):
-            cutaway_figure(res, stage.tmp)
-    elif figures:
+        if drawn:
+            with _timed(res.report, "figures"):
+                cutaway_figure(res, stage.tmp)
+    if figures and not drawn:
         from .report.figures import write_figures
 
         with _timed(res.report, "figures"):
@@ -859,7 +865,10 @@ def run(
                 from .report.background import FigureJob
                 from .report.figures import figure_inputs
 
-                res.pending_figures = FigureJob(figure_inputs(res), stage.tmp)
+                try:
+                    res.pending_figures = FigureJob(figure_inputs(res), stage.tmp)
+                except OSError as exc:  # no second process here: the figures are drawn after the STL
+                    log.info("figures drawn in this process: %s", exc)
             solid_stage(res, progress, stage, engine)
         if stage is not None:
             write_outputs(res, stage, figures=figures, engine=engine, started=started)

@@ -160,3 +160,19 @@ def test_a_figure_job_reports_a_failed_drawing_and_stops_when_cancelled(tmp_path
     job = FigureJob(SimpleNamespace(), tmp_path)
     job.cancel()
     assert not job._proc.is_alive()
+
+
+def test_figures_whose_second_process_fails_are_drawn_in_the_run_itself(tmp_path, monkeypatch):
+    from cqcell.config import Config
+    from cqcell.pipeline import run
+    from cqcell.report import background
+    from cqcell.shapes import half_cylinder
+
+    def died(self):
+        self.cancel()
+        raise RuntimeError("the figures were not drawn (its process ended with status -9)")
+
+    monkeypatch.setattr(background.FigureJob, "result", died)
+    run(half_cylinder(), Config(cell_size=0.5, offset=0.4, stl_only=True), tmp_path / "o")
+    for name in ("partitions", "mesh", "lattice"):
+        assert (tmp_path / "o" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
