@@ -17,7 +17,7 @@ from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners,
 from .grid import Patch, mesh_partition
 from .holes import HoledPlate, find_holed_plates, hole_counts, holed_plate_partition
 from .matching import BoundaryLines, match_boundaries, zip_cracks
-from .ngon_patches import NgonSides, find_ngons, ngon_partition
+from .ngon_patches import NgonSides, find_ngons, ngon_constraints, ngon_partition
 from .overlay import CORNER, SampleIndex, overlay_partition
 from .partition import Partitions, merge_small, partition
 from .patches import coons_partition, find_patches, interval_counts
@@ -174,8 +174,9 @@ def _patch_meshes(
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
     def counts_for(plates, ngons):
+        spokes = ngon_constraints(ngons, len(nodes.chain_lengths))
         try:
-            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, ngons)
+            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, spokes)
         except MeshError:
             return None
 
@@ -191,9 +192,9 @@ def _patch_meshes(
         counts = counts_for([], []) if found else None
     if counts is not None:
         out.append(mesh_of(plates, [], counts))
-    with_ngons = counts_for(plates, ngons) if ngons else None
-    if with_ngons is not None:
-        out.append(mesh_of(plates, ngons, with_ngons))
+    ngon_counts = counts_for(plates, ngons) if ngons else None
+    if ngon_counts is not None:
+        out.append(mesh_of(plates, ngons, ngon_counts))
     return out
 
 

@@ -30,7 +30,7 @@ def _length(polyline: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())
 
 
-def _split_at(polyline: np.ndarray, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+def split_at(polyline: np.ndarray, fraction: float) -> tuple[np.ndarray, np.ndarray]:
     """The polyline cut at ``fraction`` of its arc length: (first part, second part), sharing the cut point."""
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))]
     at = fraction * s[-1]
@@ -83,10 +83,10 @@ def split_ngon(sides: list[np.ndarray], cell_size: float) -> tuple[np.ndarray, n
     corners = np.array([x[0] for x in sides])
     centre = corners.mean(axis=0)
     lengths = np.array([_length(x) for x in sides])
-    mids_guess = np.array([_split_at(x, 0.5)[0][-1] for x in sides])
+    mids_guess = np.array([split_at(x, 0.5)[0][-1] for x in sides])
     counts = assign_intervals(ngon_layout(lengths, np.linalg.norm(mids_guess - centre, axis=1)), cell_size)
     a, b, s = counts[:n], counts[n : 2 * n], counts[2 * n :]
-    halves = [_split_at(x, a[k] / (a[k] + b[k])) for k, x in enumerate(sides)]
+    halves = [split_at(x, a[k] / (a[k] + b[k])) for k, x in enumerate(sides)]
     first = [resample(h[0], int(a[k])) for k, h in enumerate(halves)]
     second = [resample(h[1], int(b[k])) for k, h in enumerate(halves)]
     mids = [h[0][-1] for h in halves]

@@ -20,12 +20,13 @@ import numpy as np
 from ..config import Flattening
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, loop_nodes
-from .coons import coons_grid
-from .grid import Patch, flat_partition, locate
+from .coons import coons_grid, grid_quads
+from .grid import Patch
+from .ngon import split_at
 from .optimise import optimise_quads
 from .partition import Partitions
-from .patches import chain_of_pairs, corner_sides, node_uv
-from .quality import loop_area, polygon_areas
+from .patches import chain_of_pairs, corner_positions, corner_sides, lift_patch, node_uv, ring_run, single_loops
+from .quality import loop_area
 
 SIDES = (3, 5, 6)
 """Corner counts split this way; four-sided partitions are plain patches."""
@@ -55,46 +56,18 @@ class NgonSides:
 def find_ngons(
     surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip: set[int]
 ) -> list[NgonSides]:
-    """The partitions with one boundary loop and 3, 5 or 6 corners (none in ``skip``), and their sides.
-
-    Parameters
-    ----------
-    flat : dict
-        Cache of :func:`~cqcell.mesh.grid.flat_partition` per partition, filled here.
-    """
+    """The partitions with one boundary loop and 3, 5 or 6 corners (none in ``skip``), and their sides (``flat`` as in :func:`~cqcell.mesh.patches.single_loops`)."""
     pair_chain = chain_of_pairs(nodes)
     found = []
-    for p in range(parts.count):
-        if p in skip:
-            continue
-        if p not in flat:
-            flat[p] = flat_partition(surface, parts.faces_of(p), method)
-        verts, _, _, uv, loops = flat[p]
-        if len(loops) != 1:
-            continue
-        ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
-        if len(ring) < 3:
-            continue
-        got = corner_sides(ring, node_uv(nodes, surface, verts, uv, ring), nodes, pair_chain)
+    for p, ring, puv in single_loops(surface, parts, nodes, method, flat, skip):
+        got = corner_sides(ring, puv, nodes, pair_chain)
         if got is None or len(got[0]) not in SIDES:
             continue
         at, sides = got
-        mids = np.array([_midpoint(nodes.points[_run(ring, at, k)]) for k in range(len(at))])
+        mids = np.array([split_at(nodes.points[ring_run(ring, at, k)], 0.5)[0][-1] for k in range(len(at))])
         spokes = np.linalg.norm(mids - mids.mean(axis=0), axis=1)
         found.append(NgonSides(p, tuple(int(nodes.ref[ring[i]]) for i in at), sides, spokes))
     return found
-
-
-def _run(ring: np.ndarray, at: np.ndarray, k: int) -> np.ndarray:
-    """(r,) int: the ring's nodes from corner k to corner k + 1, both included."""
-    a, b = at[k], at[(k + 1) % len(at)]
-    return ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]]
-
-
-def _midpoint(polyline: np.ndarray) -> np.ndarray:
-    """(d,) float: the point half way along a polyline (p, d) by arc length."""
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))]
-    return np.array([np.interp(0.5 * s[-1], s, polyline[:, d]) for d in range(polyline.shape[1])])
 
 
 def ngon_constraints(ngons: list[NgonSides], first_spoke: int) -> tuple[list[tuple[list[int], list[int]]], np.ndarray]:
@@ -147,66 +120,46 @@ def ngon_partition(
     and mapped back to the surface through the flattened triangle that
     holds them.
     """
-    verts, faces_l, V, uv, loops = flat
+    verts, _, _, uv, loops = flat
     ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
     n = len(ngon.corners)
-    at = np.array([int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in ngon.corners])
-    runs = [_run(ring, at, k) for k in range(n)]
+    at = corner_positions(nodes, ring, ngon.corners)
+    # Runs of ring positions: the ring's nodes come first in the fill's numbering, in ring order.
+    runs = [ring_run(np.arange(len(ring)), at, k) for k in range(n)]
     s = spoke_counts(np.array([len(r) - 1 for r in runs]))
     if s is None:
         return None
-    # Local numbering: the ring's nodes first, then the centre, the spokes' inner nodes, and each quad's inner nodes.
-    local = {int(v): i for i, v in enumerate(ring.tolist())}
     ring_uv = node_uv(nodes, surface, verts, uv, ring)
     mids = [int(runs[k][s[(k - 1) % n]]) for k in range(n)]
-    centre_uv = ring_uv[[local[m] for m in mids]].mean(axis=0)
+    centre_uv = ring_uv[mids].mean(axis=0)
+    # Then the centre, the spokes' inner nodes, and each quad's inner nodes.
     pts = [ring_uv, centre_uv[None, :]]
     centre = len(ring)
     spoke_ids = []  # spoke k from its midpoint to the centre
     nxt = centre + 1
     for k in range(n):
-        m_uv = ring_uv[local[mids[k]]]
         t = np.linspace(0.0, 1.0, s[k] + 1)[1:-1, None]
-        pts.append(m_uv + t * (centre_uv - m_uv))
-        spoke_ids.append(np.r_[local[mids[k]], np.arange(nxt, nxt + s[k] - 1), centre])
+        pts.append(ring_uv[mids[k]] + t * (centre_uv - ring_uv[mids[k]]))
+        spoke_ids.append(np.r_[mids[k], np.arange(nxt, nxt + s[k] - 1), centre])
         nxt += s[k] - 1
-    all_uv = np.vstack(pts)
     quads = []
     for k in range(n):
         j = (k - 1) % n
-        bottom = np.array([local[int(v)] for v in runs[k][: s[j] + 1]])  # corner k to midpoint k
-        left = np.array([local[int(v)] for v in runs[j][s[(j - 1) % n] :][::-1]])  # corner k to midpoint k - 1
+        bottom = runs[k][: s[j] + 1]  # corner k to midpoint k
+        left = runs[j][s[(j - 1) % n] :][::-1]  # corner k to midpoint k - 1
         right, top = spoke_ids[k], spoke_ids[j]
-        number = np.full((len(bottom), len(left)), -1, dtype=np.int64)
+        placed = np.vstack(pts)
+        grid = coons_grid(placed[bottom], placed[right], placed[top], placed[left])
+        number = np.full(grid.shape[:2], -1, dtype=np.int64)
         number[:, 0], number[-1, :], number[:, -1], number[0, :] = bottom, right, top, left
-        grid = coons_grid(all_uv[bottom], all_uv[right], all_uv[top], all_uv[left])
         inner = grid[1:-1, 1:-1].reshape(-1, 2)
         number[1:-1, 1:-1] = nxt + np.arange(len(inner)).reshape(grid.shape[0] - 2, grid.shape[1] - 2)
         nxt += len(inner)
-        all_uv = np.vstack([all_uv, inner])
-        a, b = number[:-1, :-1].ravel(), number[1:, :-1].ravel()
-        c, d = number[1:, 1:].ravel(), number[:-1, 1:].ravel()
-        quads.append(np.stack([a, b, c, d], axis=1))
+        pts.append(inner)
+        quads.append(number.reshape(-1)[grid_quads(grid.shape[0] - 1, grid.shape[1] - 1)])
     quads = np.vstack(quads)
+    all_uv = np.vstack(pts)
     free = np.zeros(len(all_uv), dtype=bool)
     free[centre:] = True
     all_uv = optimise_quads(all_uv, quads, free, cell_size)
-    area = polygon_areas(all_uv, quads)
-    mirrored = loop_area(ring_uv) < 0
-    if ((-area if mirrored else area) <= 0).any():
-        return None
-    new_uv = all_uv[centre:]
-    tri, bary = locate(new_uv, uv, faces_l)
-    if (tri < 0).any():
-        return None
-    to_global = np.r_[ring, first_new_node + np.arange(len(new_uv))]
-    return Patch(
-        new_points=np.einsum("ij,ijk->ik", bary, V[faces_l[tri]]),
-        new_faces=face_ids[tri],
-        quads=to_global[quads],
-        tris=np.zeros((0, 3), dtype=np.int64),
-        uv_vertices=uv,
-        uv_faces=faces_l,
-        grid_uv=new_uv,
-        node_uv=ring_uv,
-    )
+    return lift_patch(flat, face_ids, all_uv, quads, centre, ring, first_new_node, loop_area(ring_uv) < 0)

@@ -66,6 +66,86 @@ def node_uv(nodes: BoundaryNodes, surface: Surface, verts: np.ndarray, uv: np.nd
     return out
 
 
+def ring_run(ring: np.ndarray, at: np.ndarray, k: int) -> np.ndarray:
+    """(r,) int: the entries of a closed ring (k,) from position ``at[k]`` to ``at[k + 1]``, both included."""
+    a, b = at[k], at[(k + 1) % len(at)]
+    return ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]]
+
+
+def corner_positions(nodes: BoundaryNodes, ring: np.ndarray, corners: tuple[int, ...]) -> np.ndarray:
+    """(n,) int: where the surface vertices ``corners`` stand in a ring of boundary nodes."""
+    return np.array([int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in corners])
+
+
+def single_loops(surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip=()):
+    """Yield (partition, ring, its flattened positions) for every partition with one boundary loop of three nodes or more.
+
+    Parameters
+    ----------
+    flat : dict
+        Cache of :func:`~cqcell.mesh.grid.flat_partition` per partition, filled here.
+    skip : collection of int
+        Partitions left out.
+    """
+    for p in range(parts.count):
+        if p in skip:
+            continue
+        if p not in flat:
+            flat[p] = flat_partition(surface, parts.faces_of(p), method)
+        verts, _, _, uv, loops = flat[p]
+        if len(loops) != 1:
+            continue
+        ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
+        if len(ring) >= 3:
+            yield p, ring, node_uv(nodes, surface, verts, uv, ring)
+
+
+def lift_patch(
+    flat: tuple,
+    face_ids: np.ndarray,
+    uv_nodes: np.ndarray,
+    quads: np.ndarray,
+    fixed: int,
+    numbers: np.ndarray,
+    first_new_node: int,
+    mirrored: bool,
+) -> Patch | None:
+    """A structured fill of a flattened partition mapped back to its surface; None where a quad folds or a node leaves the partition.
+
+    Parameters
+    ----------
+    flat : tuple
+        The flattened partition (:func:`~cqcell.mesh.grid.flat_partition`).
+    uv_nodes : (n, 2) float
+        Every node of the fill, its ``fixed`` boundary nodes first.
+    quads : (q, 4) int
+        Into ``uv_nodes``.
+    numbers : (fixed,) int
+        The boundary nodes' numbers in the surface mesh; the other nodes are numbered from ``first_new_node`` on.
+    mirrored : bool
+        The flattening mirrors the partition's winding: every quad area changes sign.
+    """
+    _, faces_l, V, uv, _ = flat
+    area = polygon_areas(uv_nodes, quads)
+    if ((-area if mirrored else area) <= 0).any():
+        return None
+    inner = uv_nodes[fixed:]
+    tri, bary = locate(inner, uv, faces_l)
+    if (tri < 0).any():
+        return None
+    to_mesh = np.r_[numbers, first_new_node + np.arange(len(inner))]
+    return Patch(
+        new_points=np.einsum("ij,ijk->ik", bary, V[faces_l[tri]]),
+        new_faces=face_ids[tri],
+        quads=to_mesh[quads],
+        tris=np.zeros((0, 3), dtype=np.int64),
+        uv_vertices=uv,
+        uv_faces=faces_l,
+        grid_uv=inner,
+        node_uv=uv_nodes[:fixed],
+    )
+
+
 def _turns(p: np.ndarray) -> np.ndarray:
     """(k,) float: signed turn at each vertex of a closed polygon (k, 2), positive to the left."""
     d1 = p - np.roll(p, 1, axis=0)
@@ -116,8 +196,7 @@ def corner_sides(
     at = np.flatnonzero(corner)
     sides = []
     for k in range(len(at)):
-        a, b = at[k], at[(k + 1) % len(at)]
-        idx = np.arange(a, b + 1) if b > a else np.r_[np.arange(a, len(ring)), np.arange(0, b + 1)]
+        idx = ring_run(np.arange(len(ring)), at, k)
         side: list[int] = []
         for x, y in zip(ring[idx[:-1]].tolist(), ring[idx[1:]].tolist()):
             c = pair_chain.get((min(x, y), max(x, y)))
@@ -148,25 +227,11 @@ def four_sides(
 
 
 def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict) -> list[PatchSides]:
-    """The four-sided partitions and the boundary lines along each of their sides.
-
-    Parameters
-    ----------
-    flat : dict
-        Cache of :func:`~cqcell.mesh.grid.flat_partition` per partition, filled here.
-    """
+    """The four-sided partitions and the boundary lines along each of their sides (``flat`` as in :func:`single_loops`)."""
     pair_chain = chain_of_pairs(nodes)
     found = []
-    for p in range(parts.count):
-        if p not in flat:
-            flat[p] = flat_partition(surface, parts.faces_of(p), method)
-        verts, _, _, uv, loops = flat[p]
-        if len(loops) != 1:
-            continue
-        ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
-        if len(ring) < 4:
-            continue
-        got = four_sides(ring, node_uv(nodes, surface, verts, uv, ring), nodes, pair_chain)
+    for p, ring, puv in single_loops(surface, parts, nodes, method, flat):
+        got = four_sides(ring, puv, nodes, pair_chain)
         if got is not None:
             at, sides = got
             found.append(PatchSides(p, tuple(int(nodes.ref[ring[i]]) for i in at), sides))
@@ -190,7 +255,7 @@ def interval_counts(
     cell_size: float,
     fixed: list[tuple[list[int], int]] = (),
     areas: dict[int, float] | None = None,
-    ngons: list = (),
+    extra: tuple[list, np.ndarray] = ((), np.zeros(0)),
 ) -> np.ndarray:
     """(c,) int: segments per boundary line that make every patch's opposite sides agree.
 
@@ -203,12 +268,12 @@ def interval_counts(
     areas : dict or None
         Area of each plain patch's partition: its counts then follow its
         mean spans (:func:`mean_spans`) where the sides leave a choice.
-    ngons : list of NgonSides
-        Three-, five- and six-sided partitions (:mod:`cqcell.mesh.ngon_patches`):
-        their spokes are counted too, as unknowns after the boundary lines.
+    extra : (list of (list of int, list of int), (s,) float)
+        Equalities over the boundary lines and ``s`` further curves numbered
+        after them, and those curves' lengths: the spokes of the n-gons
+        (:func:`~cqcell.mesh.ngon_patches.ngon_constraints`). They are
+        counted too; only the lines' counts are returned.
     """
-    from .ngon_patches import ngon_constraints
-
     equal, spans = [], []
     for ps in patches:
         equal.extend(quad_constraints(ps.chains))
@@ -217,12 +282,12 @@ def interval_counts(
             spans.extend([2 * m[0], 2 * m[1]])
         else:
             spans.extend([None, None])
-    c = len(nodes.chain_lengths)
-    sided, spokes = ngon_constraints(list(ngons), c)
-    equal.extend(sided)
-    spans.extend([None] * len(sided))
-    layout = Layout(np.r_[nodes.chain_lengths, spokes], equal, fixed=list(fixed), spans=spans)
-    return assign_intervals(layout, cell_size, np.r_[nodes.fewest_pieces, np.ones(len(spokes), np.int64)])[:c]
+    more, lengths = extra
+    equal.extend(more)
+    spans.extend([None] * len(more))
+    layout = Layout(np.r_[nodes.chain_lengths, lengths], equal, fixed=list(fixed), spans=spans)
+    counts = assign_intervals(layout, cell_size, np.r_[nodes.fewest_pieces, np.ones(len(lengths), np.int64)])
+    return counts[: len(nodes.chain_lengths)]
 
 
 @dataclass(frozen=True)
@@ -259,11 +324,8 @@ def outline_grid(
     corners : (4,) int
         Surface vertices at the corners, in the ring's order.
     """
-    at = [int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in corners]
-    runs = []
-    for k in range(4):
-        a, b = at[k], at[(k + 1) % 4]
-        runs.append(ring[np.arange(a, b + 1)] if b > a else np.r_[ring[a:], ring[: b + 1]])
+    at = corner_positions(nodes, ring, corners)
+    runs = [ring_run(ring, at, k) for k in range(4)]
     if len(runs[0]) != len(runs[2]) or len(runs[1]) != len(runs[3]):
         return None
     # Corner 0 at (0, 0): side 0 is the bottom, side 1 the right, sides 2 and 3 run backwards as top and left.
@@ -285,7 +347,7 @@ def coons_partition(
     (:func:`~cqcell.mesh.optimise.optimise_quads`) and mapped back to the
     surface through the flattened triangle that holds them.
     """
-    verts, faces_l, V, uv, loops = flat
+    verts, _, _, uv, loops = flat
     ring = np.array(loop_nodes(verts[loops[0]], surface, nodes), dtype=np.int64)
     outline = outline_grid(surface, nodes, verts, uv, ring, sides.corners)
     if outline is None:
@@ -294,25 +356,12 @@ def coons_partition(
     local = grid_quads(n, m)
     free = np.zeros((n + 1, m + 1), dtype=bool)
     free[1:-1, 1:-1] = True
-    grid = optimise_quads(outline.grid.reshape(-1, 2), local, free.ravel(), cell_size).reshape(outline.grid.shape)
-    inner = grid[1:-1, 1:-1].reshape(-1, 2)
-    tri, bary = locate(inner, uv, faces_l)
-    if (tri < 0).any():
-        return None
-    area = polygon_areas(grid.reshape(-1, 2), local)
-    if ((-area if outline.mirrored else area) <= 0).any():
-        return None
-    number = outline.number.copy()
-    number[1:-1, 1:-1] = first_new_node + np.arange(len(inner)).reshape(n - 1, m - 1)
-    quads = number.reshape(-1)[local]
-    new_points = np.einsum("ij,ijk->ik", bary, V[faces_l[tri]])
-    return Patch(
-        new_points=new_points,
-        new_faces=face_ids[tri],
-        quads=quads,
-        tris=np.zeros((0, 3), dtype=np.int64),
-        uv_vertices=uv,
-        uv_faces=faces_l,
-        grid_uv=inner,
-        node_uv=np.vstack(outline.side_uv),
+    grid = optimise_quads(outline.grid.reshape(-1, 2), local, free.ravel(), cell_size)
+    # The boundary nodes first, then the inner ones in grid order, for lift_patch.
+    order = np.r_[np.flatnonzero(~free.ravel()), np.flatnonzero(free.ravel())]
+    where = np.empty_like(order)
+    where[order] = np.arange(len(order))
+    fixed = int(np.count_nonzero(~free))
+    return lift_patch(
+        flat, face_ids, grid[order], where[local], fixed, outline.number.ravel()[order[:fixed]], first_new_node, outline.mirrored
     )
