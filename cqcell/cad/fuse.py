@@ -252,7 +252,7 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
                 continue
             broken = seam_broken(hub)
             # Trimmed merged hubs that failed read back wrongly without parameter curves already (four of four on
-            # the plate and the two-body export), and the second file doubles the check's cost, a quarter of the plate's run.
+            # the plate and the two-body export); the second file took the check from 0.66 s to 1.06 s a hub.
             if not (cut_merged or broken) or reads_back(hub, pcurves=(False, True) if broken else (False,)):
                 return hub
             fallback = fallback if fallback is not None else hub
