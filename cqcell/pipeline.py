@@ -706,25 +706,8 @@ def write_outputs(
                 fem = solve_compression(model)
             res.report["fem"] = fem
             files.write_json(stage.path("fem.json"), fem)
-    drawn = False
-    if figures and res.pending_figures is not None:
-        from .report.figures import cutaway_figure
-
-        with _timed(res.report, "figures_wait"):
-            try:
-                res.pending_figures.result()
-                drawn = True
-            except RuntimeError as exc:  # the second process died or failed: draw here, where its error would show
-                log.warning("%s; drawing them again in this process", exc)
-        res.pending_figures = None
-        if drawn:
-            with _timed(res.report, "figures"):
-                cutaway_figure(res, stage.tmp)
-    if figures and not drawn:
-        from .report.figures import write_figures
-
-        with _timed(res.report, "figures"):
-            write_figures(res, stage.tmp)
+    if figures:
+        _write_figures(res, stage)
     if res.solid is not None:
         from .cad.export import write_checked_step
 
@@ -755,6 +738,25 @@ def write_outputs(
     from .report.html import write_report
 
     write_report(stage.tmp, res.report, res.preview)  # with whatever figures were drawn
+
+
+def _write_figures(res: Result, stage: Staging) -> None:
+    """The run's figures into the staging folder: those a second process drew (:class:`~cqcell.report.background.FigureJob`), and the rest."""
+    from .report.figures import cutaway_figure, write_figures
+
+    job, res.pending_figures = res.pending_figures, None
+    if job is not None:
+        with _timed(res.report, "figures_wait"):
+            try:
+                job.result()
+            except RuntimeError as exc:  # the second process died or failed: draw here, where its error would show
+                log.warning("%s; drawing them again in this process", exc)
+                job = None
+    with _timed(res.report, "figures"):
+        if job is None:
+            write_figures(res, stage.tmp)
+        else:
+            cutaway_figure(res, stage.tmp)
 
 
 def compression_model(res: Result) -> tuple[str, dict, float, object]:
