@@ -191,9 +191,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--step", type=int, default=3, help="build the STEP for the N CAD parts with the fewest cells (default 3)")
     ap.add_argument("--timeout", type=float, default=600, help="stop a part after this many seconds (default 600)")
     args = ap.parse_args(argv)
+    tmp = Path(tempfile.mkdtemp(prefix="cqcell-real-parts-"))
+    try:
+        return _run(args, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # the exported inputs; the outputs stay in --out
+
+
+def _run(args: argparse.Namespace, tmp: Path) -> int:
+    """Export the corpus into ``tmp``, run every part and print the table; the exit status."""
     import cadquery as cq
 
-    tmp = Path(tempfile.mkdtemp(prefix="cqcell-real-parts-"))
     out = args.out or tmp / "out"
     out.mkdir(parents=True, exist_ok=True)
     corpus: list[tuple[str, Path, float | None, bool]] = []
@@ -246,8 +254,6 @@ def main(argv: list[str] | None = None) -> int:
         + (f"; slowest {max(r['seconds'] for r in slow):.0f} s" if slow else "")
     )
     (out / "real_parts.json").write_text(json.dumps(rows, indent=1))
-    if args.out is None:
-        shutil.rmtree(tmp, ignore_errors=True)
     return 0 if ok == len(rows) else 1
 
 
