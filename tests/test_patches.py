@@ -156,6 +156,33 @@ def test_a_filleted_plate_with_holes_keeps_its_flat_face_whole_beside_its_fillet
     assert on_top[1] <= 0.1 * sum(on_top)
 
 
+@pytest.mark.parametrize("cell", [4.0, 5.0])
+def test_an_l_shaped_face_meshes_as_two_structured_quads(tmp_path, cell):
+    """The L-shaped faces of an angle section: one reflex corner, five convex; cut at the reflex corner into two patches, no triangle."""
+    import cadquery as cq
+
+    from cqcell.config import Config, Mesher
+    from cqcell.inputs import prepare
+    from cqcell.mesh.build import build_surface_mesh
+    from cqcell.mesh.quality import quad_skew_aspect
+
+    section = cq.Workplane().polyline([(0, 0), (42, 0), (42, 14), (14, 14), (14, 33), (0, 33)]).close().extrude(9)
+    step = tmp_path / "angle.step"
+    cq.exporters.export(section, str(step))
+    cfg = Config(cell_size=cell, offset=cell / 2)
+    s = prepare(step, cfg).surface
+    m = build_surface_mesh(s, None, cell, cfg.angle_criterion, mesher=Mesher.AUTO)
+    assert not any(m.conformity().values())
+    lshape = np.abs(s.normals[:, 2]) > 0.999
+    ends = np.unique(m.partitions.labels[lshape])
+    assert len(ends) == 2
+    assert not np.isin(m.tri_partition, ends).any()
+    skew, _ = quad_skew_aspect(m.points[m.quads[np.isin(m.quad_partition, ends)]])
+    assert skew.mean() < 1.5
+    area = sum(float(s.areas[m.partitions.labels == p].sum()) for p in ends)
+    assert area == pytest.approx(2 * (42 * 14 + 14 * 19), rel=1e-9)
+
+
 def test_patch_mesh_conforms_across_every_shared_curve(thesis):
     """The thesis half cylinder: three four-sided partitions, no triangle, better than the grid mesher."""
     from cqcell.config import Mesher

@@ -14,6 +14,7 @@ from ..errors import MeshError
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, on_surface_edge, partition_edges
+from .ell_patches import EllSides, ell_constraints, ell_partition, find_ells
 from .grid import Patch, mesh_partition
 from .holes import HoledPlate, find_holed_plates, hole_counts, holed_plate_partition
 from .matching import BoundaryLines, match_boundaries, zip_cracks
@@ -171,18 +172,22 @@ def _patch_meshes(
     plates = find_holed_plates(surface, parts, nodes, flattening, flat, L)
     skip = {ps.partition for ps in found} | {pl.outline.partition for pl in plates}
     ngons = find_ngons(surface, parts, nodes, flattening, flat, skip) if with_ngons else []
+    ells = find_ells(surface, parts, nodes, flattening, flat, skip)
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
-    def counts_for(plates, ngons):
-        spokes = ngon_constraints(ngons, len(nodes.chain_lengths))
+    def counts_for(plates, ngons, ells=()):
+        equal, lengths = ngon_constraints(ngons, len(nodes.chain_lengths))
         try:
-            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, spokes)
+            return interval_counts(
+                nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, (equal + ell_constraints(ells), lengths)
+            )
         except MeshError:
             return None
 
-    def mesh_of(plates, ngons, counts):
+    def mesh_of(plates, ngons, counts, ells=()):
         patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
-        structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates} | {ng.partition: ng for ng in ngons}
+        structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates}
+        structured |= {ng.partition: ng for ng in ngons} | {ell.partition: ell for ell in ells}
         return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
 
     out = []
@@ -192,9 +197,13 @@ def _patch_meshes(
         counts = counts_for([], []) if found else None
     if counts is not None:
         out.append(mesh_of(plates, [], counts))
-    ngon_counts = counts_for(plates, ngons) if ngons else None
+    # The L-shapes tie their neighbours' counts as well: a second mesh, and the score chooses.
+    ell_counts = counts_for(plates, [], ells) if ells else None
+    if ell_counts is not None:
+        out.append(mesh_of(plates, [], ell_counts, ells))
+    ngon_counts = counts_for(plates, ngons, ells if ell_counts is not None else ()) if ngons else None
     if ngon_counts is not None:
-        out.append(mesh_of(plates, ngons, ngon_counts))
+        out.append(mesh_of(plates, ngons, ngon_counts, ells if ell_counts is not None else ()))
     return out
 
 
@@ -289,6 +298,8 @@ def _shared_mesh(
             patch = holed_plate_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif isinstance(structured.get(p), NgonSides):
             patch = ngon_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
+        elif isinstance(structured.get(p), EllSides):
+            patch = ell_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif p in structured:
             patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         if patch is None:

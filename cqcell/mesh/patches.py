@@ -146,7 +146,7 @@ def lift_patch(
     )
 
 
-def _turns(p: np.ndarray) -> np.ndarray:
+def turns(p: np.ndarray) -> np.ndarray:
     """(k,) float: signed turn at each vertex of a closed polygon (k, 2), positive to the left."""
     d1 = p - np.roll(p, 1, axis=0)
     d2 = np.roll(p, -1, axis=0) - p
@@ -164,7 +164,7 @@ def chain_of_pairs(nodes: BoundaryNodes) -> dict[tuple[int, int], int]:
 
 
 def corner_sides(
-    ring: np.ndarray, puv: np.ndarray, nodes: BoundaryNodes, pair_chain: dict, orientation: float = 0.0
+    ring: np.ndarray, puv: np.ndarray, nodes: BoundaryNodes, pair_chain: dict, orientation: float = 0.0, reflex: bool = False
 ) -> tuple[np.ndarray, list[list[int]]] | None:
     """The corners of a boundary loop and the boundary lines between them, or None when it has a bend that is no corner.
 
@@ -178,6 +178,8 @@ def corner_sides(
         (node, node) -> boundary line, from :func:`chain_of_pairs`.
     orientation : float
         Sign of the loop's winding in the flat frame; 0 takes it from the loop's own area.
+    reflex : bool
+        Boundary-line corners that turn the other way by as much are corners too.
 
     Returns
     -------
@@ -188,8 +190,8 @@ def corner_sides(
     """
     if orientation == 0.0:
         orientation = np.sign(loop_area(puv))
-    turn = _turns(puv) * orientation
-    corner = (turn > PATCH_CORNER) & nodes.is_corner[ring]
+    turn = turns(puv) * orientation
+    corner = ((np.abs(turn) if reflex else turn) > PATCH_CORNER) & nodes.is_corner[ring]
     bent = (np.abs(turn) > STRAIGHT) & ~corner
     if np.count_nonzero(corner) < 3 or bent.any():
         return None
