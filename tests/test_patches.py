@@ -183,6 +183,41 @@ def test_an_l_shaped_face_meshes_as_two_structured_quads(tmp_path, cell):
     assert area == pytest.approx(2 * (42 * 14 + 14 * 19), rel=1e-9)
 
 
+def test_the_round_end_faces_of_a_rod_mesh_as_o_grids(tmp_path):
+    """A cylinder's flat ends have no corners: each becomes a square and four ring patches, its outline's count a multiple of 4."""
+    import cadquery as cq
+
+    from cqcell.config import Config, Flattening
+    from cqcell.inputs import prepare
+    from cqcell.mesh.boundary import boundary_nodes
+    from cqcell.mesh.build import _patch_meshes
+    from cqcell.mesh.partition import merge_small, partition
+
+    step = tmp_path / "rod.step"
+    cq.exporters.export(cq.Workplane().circle(20).extrude(12), str(step))
+    cfg = Config(cell_size=4.0, offset=2.0)
+    s = prepare(step, cfg).surface
+    parts = merge_small(s, partition(s, cfg.angle_criterion), min_area=16.0)
+    nodes = boundary_nodes(s, parts.labels, 4.0)
+    # The patch meshes without and with the discs; the mesh score then weighs them (the O-grid's square has smaller cells).
+    plain, with_discs = _patch_meshes(s, None, parts, nodes, 4.0, Flattening.LSCM, False, True)
+    ends = np.unique(parts.labels[np.abs(s.normals[:, 2]) > 0.999])
+    assert len(ends) == 2
+    assert np.isin(plain.tri_partition, ends).any()
+    m = with_discs
+    assert not any(m.conformity().values())
+    assert not np.isin(m.tri_partition, ends).any()
+    for p in ends:
+        q = m.quads[m.quad_partition == p]
+        # An O-grid of q x q and 4 q x m quads: its outline has 4 q nodes, none of them a corner of three quads.
+        edges = np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+        keys, uses = np.unique(edges, axis=0, return_counts=True)
+        rim = keys[uses == 1]
+        assert len(rim) % 4 == 0 and len(q) >= (len(rim) // 4) ** 2
+        centre = m.points[np.unique(q)].mean(axis=0)
+        assert np.hypot(centre[0], centre[1]) < 1.0
+
+
 def test_patch_mesh_conforms_across_every_shared_curve(thesis):
     """The thesis half cylinder: three four-sided partitions, no triangle, better than the grid mesher."""
     from cqcell.config import Mesher

@@ -14,6 +14,7 @@ from ..errors import MeshError
 from ..surface.sampling import SampleKind, Samples
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, on_surface_edge, partition_edges
+from .disc_patches import DiscSides, disc_constraints, disc_partition, find_discs
 from .ell_patches import EllSides, ell_constraints, ell_partition, find_ells
 from .grid import Patch, mesh_partition
 from .holes import HoledPlate, find_holed_plates, hole_counts, holed_plate_partition
@@ -173,21 +174,25 @@ def _patch_meshes(
     skip = {ps.partition for ps in found} | {pl.outline.partition for pl in plates}
     ngons = find_ngons(surface, parts, nodes, flattening, flat, skip) if with_ngons else []
     ells = find_ells(surface, parts, nodes, flattening, flat, skip)
+    discs = find_discs(surface, parts, nodes, flattening, flat, skip | {ell.partition for ell in ells})
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
-    def counts_for(plates, ngons, ells=()):
+    def counts_for(plates, ngons, more=()):
+        """Counts with the n-gons' spokes, then the L-shapes' and discs' equalities (``more``), or None."""
         equal, lengths = ngon_constraints(ngons, len(nodes.chain_lengths))
+        ells = [x for x in more if isinstance(x, EllSides)]
+        discs = [x for x in more if isinstance(x, DiscSides)]
+        d_equal, d_lengths = disc_constraints(discs, len(nodes.chain_lengths) + len(lengths))
+        extra = (equal + ell_constraints(ells) + d_equal, np.r_[lengths, d_lengths])
         try:
-            return interval_counts(
-                nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, (equal + ell_constraints(ells), lengths)
-            )
+            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, extra)
         except MeshError:
             return None
 
-    def mesh_of(plates, ngons, counts, ells=()):
+    def mesh_of(plates, ngons, counts, more=()):
         patched = boundary_nodes(surface, parts.labels, L, pieces=counts)
         structured = {ps.partition: ps for ps in found} | {pl.outline.partition: pl for pl in plates}
-        structured |= {ng.partition: ng for ng in ngons} | {ell.partition: ell for ell in ells}
+        structured |= {ng.partition: ng for ng in ngons} | {x.partition: x for x in more}
         return _shared_mesh(surface, samples, parts, patched, L, flattening, snap_to_samples, merge_pairs, True, structured, flat)
 
     out = []
@@ -197,13 +202,16 @@ def _patch_meshes(
         counts = counts_for([], []) if found else None
     if counts is not None:
         out.append(mesh_of(plates, [], counts))
-    # The L-shapes tie their neighbours' counts as well: a second mesh, and the score chooses.
-    ell_counts = counts_for(plates, [], ells) if ells else None
-    if ell_counts is not None:
-        out.append(mesh_of(plates, [], ell_counts, ells))
-    ngon_counts = counts_for(plates, ngons, ells if ell_counts is not None else ()) if ngons else None
+    # L-shapes and discs tie their neighbours' counts as well: a second mesh, and the score chooses.
+    more = [*ells, *discs]
+    more_counts = counts_for(plates, [], more) if more else None
+    if more_counts is None:
+        more = []
+    else:
+        out.append(mesh_of(plates, [], more_counts, more))
+    ngon_counts = counts_for(plates, ngons, more) if ngons else None
     if ngon_counts is not None:
-        out.append(mesh_of(plates, ngons, ngon_counts, ells if ell_counts is not None else ()))
+        out.append(mesh_of(plates, ngons, ngon_counts, more))
     return out
 
 
@@ -300,6 +308,8 @@ def _shared_mesh(
             patch = ngon_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif isinstance(structured.get(p), EllSides):
             patch = ell_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
+        elif isinstance(structured.get(p), DiscSides):
+            patch = disc_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif p in structured:
             patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         if patch is None:

@@ -70,3 +70,31 @@ def grid_quads(n: int, m: int, first: int = 0) -> np.ndarray:
     i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
     k = first + i * (m + 1) + j
     return np.stack([k, k + (m + 1), k + (m + 2), k + 1], axis=-1).reshape(-1, 4)
+
+
+def numbered_patch(placed: np.ndarray, bottom, right, top, left, first: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """One patch of a multi-patch fill whose sides are node numbers into ``placed`` (k, d).
+
+    Parameters
+    ----------
+    placed : (k, d) float
+        Every node placed so far; the sides' numbers index it.
+    bottom, right, top, left : (n + 1,), (m + 1,), (n + 1,), (m + 1,) int
+        As in :func:`coons_grid`.
+    first : int
+        Number of the patch's first inner node.
+
+    Returns
+    -------
+    inner : ((n - 1)(m - 1), d) float
+        The inner nodes, numbered ``first`` on in grid order.
+    quads : (n m, 4) int
+    next : int
+        The next free number.
+    """
+    grid = coons_grid(placed[bottom], placed[right], placed[top], placed[left])
+    number = np.full(grid.shape[:2], -1, dtype=np.int64)
+    number[:, 0], number[-1, :], number[:, -1], number[0, :] = bottom, right, top, left
+    inner = grid[1:-1, 1:-1].reshape(-1, grid.shape[2])
+    number[1:-1, 1:-1] = first + np.arange(len(inner)).reshape(grid.shape[0] - 2, grid.shape[1] - 2)
+    return inner, number.reshape(-1)[grid_quads(grid.shape[0] - 1, grid.shape[1] - 1)], first + len(inner)

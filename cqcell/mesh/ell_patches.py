@@ -24,7 +24,7 @@ import numpy as np
 from ..config import Flattening
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, loop_nodes
-from .coons import coons_grid, grid_quads
+from .coons import numbered_patch
 from .grid import Patch
 from .optimise import optimise_quads
 from .partition import Partitions
@@ -78,16 +78,6 @@ def ell_constraints(ells: list[EllSides]) -> list[tuple[list[int], list[int]]]:
     return equal
 
 
-def _fill(placed: np.ndarray, bottom, right, top, left, nxt: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """One Coons patch on sides of node numbers (into ``placed``, (k, 2)): its inner nodes, its quads, and the next free number."""
-    grid = coons_grid(placed[bottom], placed[right], placed[top], placed[left])
-    number = np.full(grid.shape[:2], -1, dtype=np.int64)
-    number[:, 0], number[-1, :], number[:, -1], number[0, :] = bottom, right, top, left
-    inner = grid[1:-1, 1:-1].reshape(-1, 2)
-    number[1:-1, 1:-1] = nxt + np.arange(len(inner)).reshape(grid.shape[0] - 2, grid.shape[1] - 2)
-    return inner, number.reshape(-1)[grid_quads(grid.shape[0] - 1, grid.shape[1] - 1)], nxt + len(inner)
-
-
 def ell_partition(
     surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, ell: EllSides, first_new_node: int, flat: tuple, cell_size: float
 ) -> Patch | None:
@@ -112,10 +102,10 @@ def ell_partition(
     nxt = len(ring) + n[1] - 1
     placed = np.vstack(pts)
     # Quad R, c1, c2, X: bottom R -> c1, right c1 -> c2, top X -> c2, left R -> X.
-    in1, q1, nxt = _fill(placed, runs[0], runs[1], runs[2][: n[0] + 1][::-1], cut, nxt)
+    in1, q1, nxt = numbered_patch(placed, runs[0], runs[1], runs[2][: n[0] + 1][::-1], cut, nxt)
     # Quad X, c3, c4, c5: bottom X -> c3, right c3 -> c4, top c5 -> c4, left X -> R -> c5.
     left = np.r_[cut[::-1], runs[5][::-1][1:]]
-    in2, q2, nxt = _fill(placed, runs[2][n[0] :], runs[3], runs[4][::-1], left, nxt)
+    in2, q2, nxt = numbered_patch(placed, runs[2][n[0] :], runs[3], runs[4][::-1], left, nxt)
     all_uv = np.vstack([placed, in1, in2])
     quads = np.vstack([q1, q2])
     free = np.zeros(len(all_uv), dtype=bool)

@@ -20,7 +20,7 @@ import numpy as np
 from ..config import Flattening
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, loop_nodes
-from .coons import coons_grid, grid_quads
+from .coons import numbered_patch
 from .grid import Patch
 from .ngon import split_at
 from .optimise import optimise_quads
@@ -148,15 +148,9 @@ def ngon_partition(
         bottom = runs[k][: s[j] + 1]  # corner k to midpoint k
         left = runs[j][s[(j - 1) % n] :][::-1]  # corner k to midpoint k - 1
         right, top = spoke_ids[k], spoke_ids[j]
-        placed = np.vstack(pts)
-        grid = coons_grid(placed[bottom], placed[right], placed[top], placed[left])
-        number = np.full(grid.shape[:2], -1, dtype=np.int64)
-        number[:, 0], number[-1, :], number[:, -1], number[0, :] = bottom, right, top, left
-        inner = grid[1:-1, 1:-1].reshape(-1, 2)
-        number[1:-1, 1:-1] = nxt + np.arange(len(inner)).reshape(grid.shape[0] - 2, grid.shape[1] - 2)
-        nxt += len(inner)
+        inner, q, nxt = numbered_patch(np.vstack(pts), bottom, right, top, left, nxt)
         pts.append(inner)
-        quads.append(number.reshape(-1)[grid_quads(grid.shape[0] - 1, grid.shape[1] - 1)])
+        quads.append(q)
     quads = np.vstack(quads)
     all_uv = np.vstack(pts)
     free = np.zeros(len(all_uv), dtype=bool)
