@@ -125,37 +125,6 @@ def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(t
     assert len(m.quads) / m.n_elements >= 0.9
 
 
-def test_a_filleted_plate_with_holes_keeps_its_flat_face_whole_beside_its_fillets(tmp_path):
-    """Fillets along a holed face fall within its partition's angle; the flat face still becomes one plane with holes.
-
-    Split into disks with its fillets, the face of the filleted L-bracket of the real-parts corpus lost its holes'
-    rings of quads (11.7 % triangles on the part, 2.5 % once the face stays whole).
-    """
-    import cadquery as cq
-
-    from cqcell.config import Config, Mesher
-    from cqcell.inputs import prepare
-    from cqcell.mesh.build import build_surface_mesh
-    from cqcell.mesh.partition import is_planar_with_holes, partition
-
-    plate = cq.Workplane().box(60, 40, 8).edges("|Z").fillet(4).faces(">Z").edges().fillet(3)
-    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6)
-    step = tmp_path / "plate.step"
-    cq.exporters.export(plate, str(step))
-    cfg = Config(cell_size=4.0, offset=2.0)
-    s = prepare(step, cfg).surface
-    parts = partition(s, cfg.angle_criterion)
-    top = (np.abs(s.normals[:, 2]) > 0.99999) & (s.vertices[s.faces][:, :, 2].min(axis=1) > 3.99)
-    label = np.unique(parts.labels[top])
-    assert len(label) == 1  # the flat top is one partition
-    members = parts.faces_of(int(label[0]))
-    assert is_planar_with_holes(s, members) and np.array_equal(np.sort(members), np.flatnonzero(top))
-    m = build_surface_mesh(s, None, 4.0, cfg.angle_criterion, mesher=Mesher.PATCHES)
-    assert not any(m.conformity().values())
-    on_top = [np.count_nonzero(m.quad_partition == label[0]), np.count_nonzero(m.tri_partition == label[0])]
-    assert on_top[1] <= 0.1 * sum(on_top)
-
-
 @pytest.mark.parametrize("cell", [4.0, 5.0])
 def test_an_l_shaped_face_meshes_as_two_structured_quads(tmp_path, cell):
     """The L-shaped faces of an angle section: one reflex corner, five convex; cut at the reflex corner into two patches, no triangle."""

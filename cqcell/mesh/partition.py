@@ -147,34 +147,6 @@ def is_planar_with_holes(surface: Surface, members: np.ndarray) -> bool:
     return loops >= 2 and chi == 2 - loops
 
 
-def _planar_core(surface: Surface, labels: np.ndarray, members: np.ndarray, seeds: int = 8) -> np.ndarray | None:
-    """The faces of ``members`` (k,) int that form a plane with holes, when the rest of the region is not that plane.
-
-    A flat face of a CAD part with holes is often grouped with the fillets
-    along its edges (their normals lie within the angle criterion), and the
-    group is then neither a disk nor a plane. Its plane is the set of faces
-    parallel to one of its largest faces; the connected piece of them around
-    that face is returned when it is a plane with holes (None otherwise), so
-    that the holed-plate mesher can take it whole.
-    """
-    n = surface.normals[members]
-    area = surface.areas[members]
-    cos = np.cos(PLANAR)
-    best, best_area = None, 0.0
-    for i in np.argsort(-area)[:seeds].tolist():
-        flat = (n @ n[i]) >= cos
-        if area[flat].sum() > best_area:
-            best, best_area = (i, flat), float(area[flat].sum())
-    if best is None or best[1].all():
-        return None
-    seed, flat = best
-    trial = labels.copy()
-    trial[members[flat]] = labels.max() + 1
-    pieces = _components(surface, trial)
-    core = np.flatnonzero(pieces == pieces[members[seed]])
-    return core if is_planar_with_holes(surface, core) else None
-
-
 def _split_until_disks(surface: Surface, labels: np.ndarray) -> np.ndarray:
     """Cut every non-disk region in two along its principal axis until all are disks or planes with holes."""
     centroids = surface.vertices[surface.faces].mean(axis=1)
@@ -185,14 +157,6 @@ def _split_until_disks(surface: Surface, labels: np.ndarray) -> np.ndarray:
         r = todo.pop()
         members = np.flatnonzero(labels == r)
         if members.size <= 1 or is_disk(surface.faces[members]) or is_planar_with_holes(surface, members):
-            continue
-        core = _planar_core(surface, labels, members)
-        if core is not None:
-            # A plate with holes and the fillets along its edges: the plate stays whole, the fillets go on alone.
-            labels[core] = next_label
-            labels = _components(surface, labels)
-            todo = list(range(labels.max() + 1))
-            next_label = labels.max() + 1
             continue
         pts = centroids[members]
         centred = pts - pts.mean(axis=0)
