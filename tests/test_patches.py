@@ -168,8 +168,8 @@ def test_the_round_end_faces_of_a_rod_mesh_as_o_grids(tmp_path):
     s = prepare(step, cfg).surface
     parts = merge_small(s, partition(s, cfg.angle_criterion), min_area=16.0)
     nodes = boundary_nodes(s, parts.labels, 4.0)
-    # The patch meshes without and with the discs; the mesh score then weighs them (the O-grid's square has smaller cells).
-    plain, with_discs = _patch_meshes(s, None, parts, nodes, 4.0, Flattening.LSCM, False, True)
+    # The patch meshes without and with the discs (as --mesher patches builds them); the mesh score then weighs them.
+    plain, with_discs, *_ = _patch_meshes(s, None, parts, nodes, 4.0, Flattening.LSCM, False, True, True)
     ends = np.unique(parts.labels[np.abs(s.normals[:, 2]) > 0.999])
     assert len(ends) == 2
     assert np.isin(plain.tri_partition, ends).any()

@@ -140,8 +140,9 @@ def build_surface_mesh(
     mesher = Mesher(mesher)
     candidates = []
     if mesher is not Mesher.GRID:
-        # The n-gon meshes only where patches are asked for: on fandisk they scored better but crowded the cells,
-        # and the default strut diameter fell by 23 %.
+        # The n-gon and O-grid meshes only where patches are asked for: on fandisk the n-gons scored better but
+        # crowded the cells, and the default strut diameter fell by 23 %; the O-grids took the chamfered rod's from
+        # 0.28 to 0.20. The mesh score does not see the cells.
         ngons = mesher is Mesher.PATCHES
         structured = _patch_meshes(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, ngons)
         if not snap_to_samples:
@@ -160,7 +161,7 @@ def build_surface_mesh(
 def _patch_meshes(
     surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, with_ngons: bool = False
 ) -> list[SurfaceMesh]:
-    """Four-sided partitions and plates with holes as structured patches on one interval assignment; ``with_ngons``, then with 3-, 5- and 6-sided ones too.
+    """Four-sided partitions and plates with holes as structured patches on one interval assignment, then with L-shapes; ``with_ngons``, also with 3-, 5- and 6-sided ones and round ones (O-grids).
 
     Empty when there are no patches, or no assignment satisfies them. The
     n-gons (:mod:`cqcell.mesh.ngon_patches`) give a second mesh, not a
@@ -174,7 +175,7 @@ def _patch_meshes(
     skip = {ps.partition for ps in found} | {pl.outline.partition for pl in plates}
     ngons = find_ngons(surface, parts, nodes, flattening, flat, skip) if with_ngons else []
     ells = find_ells(surface, parts, nodes, flattening, flat, skip)
-    discs = find_discs(surface, parts, nodes, flattening, flat, skip | {ell.partition for ell in ells})
+    discs = find_discs(surface, parts, nodes, flattening, flat, skip | {ell.partition for ell in ells}) if with_ngons else []
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
     def counts_for(plates, ngons, more=()):
