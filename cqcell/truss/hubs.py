@@ -4,8 +4,9 @@ The B-rep and the printable mesh are both built node by node. A node's
 *hub* is its sphere plus the half-struts that start there, cut at the middle
 of each strut's free length (the part outside both spheres). Nodes whose
 spheres touch, or that a very short strut joins, share one hub. Both
-builders take this layout from here, so they cut the struts at the same
-points.
+builders take this layout from here. The printable mesh moves the cut of a
+strut that another strut of its node still overlaps there
+(:mod:`cqcell.truss.clear_cuts`); the B-rep cuts at the middle.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ class HubLayout:
         Where each strut's half-struts start: just inside the sphere at its
         first (A) and second (B) node.
     M : (m, 3) float
-        The cut point, the middle of the free length.
+        The cut point, the middle of the free length (:func:`~cqcell.truss.clear_cuts.cleared_layout` moves some).
     r_A, r_B, r_M : (m,) float
         Strut radius at A, B and M (they differ for graded struts).
     length : (m,) float
