@@ -178,12 +178,10 @@ def _patch_meshes(
     discs = find_discs(surface, parts, nodes, flattening, flat, skip | {ell.partition for ell in ells}) if with_ngons else []
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
-    def counts_for(plates, ngons, more=()):
-        """Counts with the n-gons' spokes, then the L-shapes' and discs' equalities (``more``), or None."""
+    def counts_for(plates, ngons, ells=(), discs=()):
+        """Counts with the n-gons' spokes, the L-shapes' equalities and the discs' quarters, or None."""
         equal, lengths = ngon_constraints(ngons, len(nodes.chain_lengths))
-        ells = [x for x in more if isinstance(x, EllSides)]
-        discs = [x for x in more if isinstance(x, DiscSides)]
-        d_equal, d_lengths = disc_constraints(discs, len(nodes.chain_lengths) + len(lengths))
+        d_equal, d_lengths = disc_constraints(list(discs), len(nodes.chain_lengths) + len(lengths))
         extra = (equal + ell_constraints(ells) + d_equal, np.r_[lengths, d_lengths])
         try:
             return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, extra)
@@ -204,15 +202,14 @@ def _patch_meshes(
     if counts is not None:
         out.append(mesh_of(plates, [], counts))
     # L-shapes and discs tie their neighbours' counts as well: a second mesh, and the score chooses.
-    more = [*ells, *discs]
-    more_counts = counts_for(plates, [], more) if more else None
+    more_counts = counts_for(plates, [], ells, discs) if ells or discs else None
     if more_counts is None:
-        more = []
+        ells, discs = [], []
     else:
-        out.append(mesh_of(plates, [], more_counts, more))
-    ngon_counts = counts_for(plates, ngons, more) if ngons else None
+        out.append(mesh_of(plates, [], more_counts, [*ells, *discs]))
+    ngon_counts = counts_for(plates, ngons, ells, discs) if ngons else None
     if ngon_counts is not None:
-        out.append(mesh_of(plates, ngons, ngon_counts, more))
+        out.append(mesh_of(plates, ngons, ngon_counts, [*ells, *discs]))
     return out
 
 
