@@ -338,3 +338,50 @@ def test_voids_the_lattice_encloses_are_filled_in_the_stl_and_the_step():
     assert n == 1 and is_valid(out) and count(out, TopAbs_SOLID) == 1 and volume(out) == pytest.approx(64.0)
     same, n = without_cavities(cq.Workplane().box(4, 4, 4).val().wrapped)
     assert n == 0 and volume(same) == pytest.approx(64.0)
+
+
+# A node of the diamond cell on an STL half cylinder, beside a strut's free end: OCCT's one-shot fuse of its sphere
+# and four half-struts returned one valid solid without the second half-strut, so the free end's hub was left apart.
+_LOST_HUB_CENTRE = np.array([-0.8839781145085357, 2.4107142857142856, 0.6037232258696521])
+_LOST_HUB_STUBS = [  # middle of the free length, then the end ring's centre on the sphere
+    ([-0.8958402944871255, 2.3615933671940437, 0.6746713686367412], [-0.8861409230069893, 2.4017581629595157, 0.6166590645100298]),
+    ([-0.822446121651671, 2.4602235496040743, 0.6207298785361851], [-0.8718818043772699, 2.420447099208148, 0.6070664906559502]),
+    ([-0.948385504533634, 2.4600025339358638, 0.5808991047716973], [-0.8961188387510052, 2.420005067871727, 0.5994209034153651]),
+    ([-0.8689072049047711, 2.3613663210610794, 0.538347676012386], [-0.881104226984996, 2.4013040706935875, 0.5912566938540653]),
+]
+
+
+def test_a_hub_keeps_every_half_strut_and_joins_its_neighbours():
+    from cqcell.cad.fuse import build_hub, fuse_shapes
+    from cqcell.cad.solids import strut_solid
+
+    r = 0.021
+    stubs = [(np.array(m), np.array(e), r, r) for m, e in _LOST_HUB_STUBS]
+    hub = build_hub([(_LOST_HUB_CENTRE, 0.02905634852541219)], stubs, 1e-7)
+    assert count(hub, TopAbs_SOLID) == 1 and is_valid(hub)
+    for m, e, _, _ in stubs:
+        # Each half-strut's other half, from the same middle disc outwards, joins the hub into one solid.
+        other = strut_solid(m, m + 2.0 * (m - e), r, r)
+        joined = fuse_shapes([hub, other])
+        assert count(joined, TopAbs_SOLID) == 1, m
+        assert abs(volume(joined) - volume(hub) - volume(other)) < 1e-3 * volume(other)
+
+
+def test_a_strut_with_free_ends_reads_back_from_step(tmp_path):
+    # A free end's sphere had the strut's own radius, which meets the strut tangentially along its equator; built as
+    # a boolean hub, it did not read back from STEP without parameter curves.
+    from cqcell.cad.seams import reads_back
+    from cqcell.truss.nodes import node_radii
+
+    nodes = np.array([[0.0, 0.0, 0.0], [1.0, 0.3, 0.2], [2.0, 0.0, 0.1]])
+    struts = np.array([[0, 1], [1, 2]])
+    radii = np.full((2, 2), 0.05)
+    R = node_radii(nodes, struts, radii, 1.0)
+    assert R[0] == R[2] > 1.01 * 0.05
+    res = fuse_lattice(nodes, struts, radii, direct=False)
+    assert count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
+    assert reads_back(res.shape, pcurves=(False,))
+    step = tmp_path / "free.step"
+    write_step(res.shape, step, "mm")
+    chk = check_step(step, res.volume)
+    assert chk["ok"], chk

@@ -44,6 +44,7 @@ from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import cut_seam_frame, kept_sphere_cuts, material_seam_frame, reads_back, seam_broken
 from .solids import (
     count,
+    holds,
     is_valid,
     node_solid,
     pole_on_strut_frames,
@@ -109,7 +110,7 @@ def _try_fuse(shapes: list[TopoDS_Shape], fuzzy: float, glue=None) -> TopoDS_Sha
         return None
 
 
-def _sound_hub(shape: TopoDS_Shape, discs: list | None) -> bool:
+def _sound_hub(shape: TopoDS_Shape, discs: list | None, probes: np.ndarray | None = None) -> bool:
     """One valid solid; or, for a trimmed hub (``discs`` given), valid solids that each hold part of a middle disc.
 
     A cut can part a strut from its node: a plane at the strut's far end that
@@ -118,15 +119,35 @@ def _sound_hub(shape: TopoDS_Shape, discs: list | None) -> bool:
     disc it shares with the strut's other half, and the whole lattice's count
     of solids checks that later. A crumb that touches no disc fails here.
 
-    Parameters
-    ----------
-    discs : list of ((3,), (3,), float) or None
-        Each middle disc's centre, unit axis and radius.
+    ``probes`` (k, 3) are points just inside each uncut half-strut's middle
+    disc, which the hub must hold: OCCT's fuse has returned one valid solid
+    without one of its half-struts (a node with a strut of the sphere's own
+    radius beside it), which no neighbour could then join.
     """
     solids = subshapes(shape, TopAbs_SOLID)
     if len(solids) != 1 and not (discs and solids and all(_touches_disc(s, discs) for s in solids)):
         return False
+    if probes is not None and len(probes) and not holds(shape, probes, 1e-7 * _probe_scale(probes)):
+        return False
     return is_valid(shape)
+
+
+def _probe_scale(probes: np.ndarray) -> float:
+    """A length of the probes' hub: their spread, or 1 for a single probe."""
+    return float(np.ptp(probes, axis=0).max()) if len(probes) > 1 else 1.0
+
+
+def _probes(stubs) -> np.ndarray:
+    """(k, 3): for each half-strut without cuts, a point on its axis a little inside its middle disc (the start ``m``)."""
+    out = []
+    for st in stubs:
+        if len(st) > 4 and st[4]:
+            continue  # a cut half-strut may lose its axis; the middle discs check it (:func:`_touches_disc`)
+        m, e, rm = np.asarray(st[0], float), np.asarray(st[1], float), float(st[2])
+        length = float(np.linalg.norm(e - m))
+        if length > 0:
+            out.append(m + (e - m) * min(0.25, 0.5 * rm / length))
+    return np.array(out).reshape(-1, 3)
 
 
 def _touches_disc(solid: TopoDS_Shape, discs: list) -> bool:
@@ -207,10 +228,10 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     return parts
 
 
-def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = None) -> TopoDS_Shape | None:
+def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = None, probes: np.ndarray | None = None) -> TopoDS_Shape | None:
     """A sound hub (:func:`_sound_hub`) from ``parts``, in one fuse or else one part at a time; None when neither gives it."""
     hub = _try_fuse(parts, fuzzy)
-    if hub is not None and _sound_hub(hub, discs):
+    if hub is not None and _sound_hub(hub, discs, probes):
         return hub
     if discs:
         return None  # pieces a cut parted do not join one at a time either
@@ -219,7 +240,7 @@ def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = Non
         hub = _try_fuse([hub, p], fuzzy)
         if hub is None or not _sound_hub(hub, None):
             return None
-    return hub
+    return hub if probes is None or holds(hub, probes, 1e-7 * _probe_scale(probes)) else None
 
 
 def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
@@ -236,6 +257,7 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """
     fallback = None
     discs = _middle_discs(spheres, stubs)
+    probes = _probes(stubs)
     # A sphere cut both by trim planes and by a neighbour's circle that the cuts keep leaves the reader the most room
     # to go wrong: the three such hubs of the plate that read back wrongly, of 64 (and 194 merged hubs with cuts).
     balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
@@ -247,7 +269,7 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
         if parts is None:
             continue
         for fz in (0.0, fuzzy):
-            hub = _fused_hub(parts, fz, discs)
+            hub = _fused_hub(parts, fz, discs, probes)
             if hub is None:
                 continue
             broken = seam_broken(hub)

@@ -12,12 +12,12 @@ from OCP.BRep import BRep_Builder, BRep_Tool
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Common, BRepAlgoAPI_Cut
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid
 from OCP.BRepCheck import BRepCheck_Analyzer
-from OCP.BRepClass3d import BRepClass3d
+from OCP.BRepClass3d import BRepClass3d, BRepClass3d_SolidClassifier
 from OCP.BRepGProp import BRepGProp
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
 from OCP.GProp import GProp_GProps
-from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID, TopAbs_VERTEX
+from OCP.TopAbs import TopAbs_FACE, TopAbs_OUT, TopAbs_SHELL, TopAbs_SOLID, TopAbs_VERTEX
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
 
@@ -210,6 +210,16 @@ def area(shape: TopoDS_Shape) -> float:
 def is_valid(shape: TopoDS_Shape, parallel: bool = False) -> bool:
     """BRepCheck_Analyzer with geometry controls; ``parallel`` on every core (not inside hub workers, which are the parallelism)."""
     return bool(BRepCheck_Analyzer(shape, True, parallel).IsValid())
+
+
+def holds(shape: TopoDS_Shape, points: np.ndarray, tol: float) -> bool:
+    """Whether every point of ``points`` (k, 3) lies in ``shape`` or on its boundary (within ``tol``)."""
+    classifier = BRepClass3d_SolidClassifier(shape)
+    for p in np.asarray(points, dtype=float).reshape(-1, 3):
+        classifier.Perform(gp_Pnt(float(p[0]), float(p[1]), float(p[2])), tol)
+        if classifier.State() == TopAbs_OUT:
+            return False
+    return True
 
 
 def subshapes(shape: TopoDS_Shape, kind) -> list[TopoDS_Shape]:
