@@ -385,3 +385,27 @@ def test_a_strut_with_free_ends_reads_back_from_step(tmp_path):
     write_step(res.shape, step, "mm")
     chk = check_step(step, res.volume)
     assert chk["ok"], chk
+
+
+# A diamond-cell node on the STL half cylinder: four holes of 46 degrees on a sphere 1.38 times the strut radius.
+_BIG_HOLES_CENTRE = np.array([-0.8839781145085359, 1.696428571428572, 0.6037232258696522])
+_BIG_HOLES_STUBS = [
+    ([-0.822446121651671, 1.7459378353183603, 0.6207298785361852], [-0.87188180437727, 1.7061613849224349, 0.6070664906559503]),
+    ([-0.8958402944871258, 1.6473076529083301, 0.6746713686367412], [-0.8861409230069895, 1.6874724486738022, 0.61665906451003]),
+    ([-0.9483855045336342, 1.7457168196501498, 0.5808991047716974], [-0.8961188387510054, 1.7057193535860136, 0.5994209034153652]),
+    ([-0.8689072049047712, 1.6470806067753658, 0.538347676012386], [-0.8811042269849961, 1.687018356407874, 0.5912566938540653]),
+]
+
+
+def test_a_hub_whose_holes_no_frame_keeps_off_the_poles_reads_back_from_step(tmp_path):
+    # With its poles between the holes, a hole edge passed 2.4 degrees from a pole and the STEP reader rebuilt that
+    # sphere face 0.3 % smaller (the solid's volume 2.7e-4 off); with a pole inside a hole it reads back as written.
+    from cqcell.cad.fuse import build_hub
+
+    stubs = [(np.array(m), np.array(e), 0.021, 0.021) for m, e in _BIG_HOLES_STUBS]
+    hub = build_hub([(_BIG_HOLES_CENTRE, 0.029056348525412216)], stubs, 1e-7)
+    assert count(hub, TopAbs_SOLID) == 1 and is_valid(hub)
+    step = tmp_path / "hub.step"
+    write_step(hub, step, "mm")
+    chk = check_step(step, volume(hub))
+    assert chk["ok"], chk

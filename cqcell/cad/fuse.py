@@ -228,6 +228,27 @@ def _hub_parts(spheres, stubs, alternative: int) -> list[TopoDS_Shape] | None:
     return parts
 
 
+def _holes_cross_frame(spheres, stubs) -> bool:
+    """Whether a lone, uncut sphere's strut holes cross the poles or seam of the frame that keeps them clearest.
+
+    Then no frame keeps them off, and a pole inside a hole is better: with
+    the diamond cell's four holes of 46 degrees on a sphere 1.4 times the
+    strut radius, the hole edges that the fuse returns as B-splines passed
+    2.4 degrees from a pole, and the STEP reader, rebuilding their
+    parameter curves there, made the face 0.3 % smaller.
+    """
+    if len(spheres) != 1 or (len(spheres[0]) > 2 and spheres[0][2] is not None) or (len(spheres[0]) > 3 and len(spheres[0][3])):
+        return False
+    c, r = np.asarray(spheres[0][0], float), float(spheres[0][1])
+    ends = np.array([st[1] for st in stubs], float).reshape(-1, 3) - c
+    t = np.linalg.norm(ends, axis=1)
+    if not len(t) or (t <= 1e-9 * r).any():
+        return False
+    alpha = np.arctan2(np.array([float(st[3]) for st in stubs]), t)
+    dirs = ends / t[:, None]
+    return bool((seam_clearance(dirs, *sphere_frame(dirs)) < alpha).any())
+
+
 def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = None, probes: np.ndarray | None = None) -> TopoDS_Shape | None:
     """A sound hub (:func:`_sound_hub`) from ``parts``, in one fuse or else one part at a time; None when neither gives it."""
     hub = _try_fuse(parts, fuzzy)
@@ -264,7 +285,8 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     cut_merged = any(
         len(sp) > 3 and len(sp[3]) and kept_sphere_cuts(*balls[i], balls[:i] + balls[i + 1 :], sp[3]) for i, sp in enumerate(spheres)
     )
-    for alternative in (-1, -2, 0, 1, 2) if spheres else (-1,):
+    order = (-1,) if not spheres else (0, 1, 2, -1, -2) if _holes_cross_frame(spheres, stubs) else (-1, -2, 0, 1, 2)
+    for alternative in order:
         parts = _hub_parts(spheres, stubs, alternative)
         if parts is None:
             continue
