@@ -56,3 +56,42 @@ def test_a_fan_of_struts_stitches_without_merging_hubs(step):
     assert (info["cut_points_moved"] > 0) == (step == 9.0)  # at 14° the middles of the struts are clear already
     union = lattice_manifold(nodes, struts, radii, lay.R, SEGMENTS, None)
     assert mesh.volume == pytest.approx(union.volume(), rel=2e-4)  # the same solid as one batch union
+
+
+# Diamond cells squeezed beside a hole of a filleted 40 x 30 x 10 mm block (cell 5, layer 2.5): node 6 leaves its
+# two struts at a narrow angle for nodes 5 and 7, whose spheres touch.
+_SQUEEZED_NODES = np.array(
+    [
+        [-7.0111252182078445, -0.7358405316866334, 2.957111464870245],
+        [-7.062686930399687, -0.7331584985912278, 3.244235584120969],
+        [-8.059317696442186, -1.2165931034499375, 3.8281865958701617],
+        [-7.945633709899559, -1.235000618524651, 3.968387250487014],
+        [-7.76382146144608, -0.6317179147220856, 3.972309777645248],
+        [-7.470015457594037, -0.9355888399756219, 3.5520203991840593],
+        [-7.133497883021154, -1.1039645885439682, 3.024969967524692],
+        [-7.51396702281739, -0.9270555907121167, 3.4101390420629523],
+    ]
+)
+_SQUEEZED_STRUTS = np.array([[0, 7], [1, 5], [2, 7], [3, 5], [4, 5], [5, 6], [6, 7]])
+
+
+@pytest.mark.parametrize("direct", [True, False], ids=["face-by-face", "every-hub-by-boolean"])
+def test_the_brep_glues_struts_that_part_nowhere_by_joining_their_hubs(direct):
+    # Where a strut's cut lies inside another strut of its hub everywhere between its nodes, its middle disc was
+    # covered in part on one side and whole on the other: glue mode full gave two solids, and on the whole block
+    # the full boolean that joined them took 92 s. Their two hubs are now one.
+    from OCP.TopAbs import TopAbs_SOLID
+
+    from cqcell.cad.fuse import fuse_lattice
+    from cqcell.cad.solids import count, is_valid
+    from cqcell.truss.clear_cuts import blocked_cuts
+
+    nodes, struts = _SQUEEZED_NODES, _SQUEEZED_STRUTS
+    radii = np.full((len(struts), 2), 0.05225714506943605)
+    lay = hub_layout(nodes, struts, radii, True, 1.0)
+    assert blocked_cuts(nodes, struts, radii, cleared_layout(nodes, struts, radii, lay, 1.0)[0], 1.0)[[5, 6]].all()
+    res = fuse_lattice(nodes, struts, radii, True, 1.0, direct=direct)
+    assert count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
+    assert res.glue_mode in ("full", "none"), res.glue_mode
+    union = lattice_manifold(nodes, struts, radii, lay.R, SEGMENTS)
+    assert abs(res.volume / union.volume() - 1) < 0.01

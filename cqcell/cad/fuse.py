@@ -24,6 +24,7 @@ directly built part does not fuse, every node is built as a hub instead.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
@@ -37,8 +38,9 @@ from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
+from ..truss.clear_cuts import blocked_cuts, cleared_layout
 from ..truss.crossings import crossing_pairs
-from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout
+from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout, merged
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import cut_seam_frame, kept_sphere_cuts, material_seam_frame, reads_back, seam_broken
@@ -377,6 +379,13 @@ def fuse_lattice(
     FuseResult
     """
     lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
+    # A middle disc that another strut of its hub covers in part is not the disc the neighbour's half ends in, and
+    # the glue cannot join them (on a filleted block's squeezed diamond cells it gave two solids, and the full
+    # boolean that joined them took 92 s): such struts are cut where they part, or else their two hubs are one.
+    lay, _ = cleared_layout(nodes, struts, radii_ends, lay, 1.0)
+    blocked = blocked_cuts(nodes, struts, radii_ends, lay, 1.0)
+    if blocked.any():
+        lay = dataclasses.replace(lay, labels=merged(lay.labels, struts[blocked]))
     frames: dict[int, tuple] = {}  # nodes built face by face, with their sphere frames
     t, partner = None, {}
     if direct and with_nodes:

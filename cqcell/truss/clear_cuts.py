@@ -48,14 +48,9 @@ def cleared_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray
     moved : int
         How many cut points moved.
     """
-    lo = _clearance(nodes, struts, radii_ends, layout, scale)  # (m, 2): axial distance from each node
     h = layout.length
     p = nodes[struts[:, 0]]
-    t_a = np.linalg.norm(layout.A - p, axis=1)
-    t_m = t_a + 0.5 * layout.free  # the middle of the free length, from the first node
-    # The ring stays outside both spheres too: A and B lie 0.2 r inside them.
-    lo_a = np.maximum(lo[:, 0], t_a + 0.4 * layout.r_A)
-    hi_a = np.minimum(h - lo[:, 1], t_a + layout.free - 0.4 * layout.r_B)
+    t_m, lo_a, hi_a = _room(nodes, struts, radii_ends, layout, scale)
     move = ((t_m < lo_a) | (t_m > hi_a)) & (lo_a <= hi_a)
     if not move.any():
         return layout, 0
@@ -67,6 +62,27 @@ def cleared_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray
     r_M = layout.r_M.copy()
     r_M[move] = (1 - w) * radii_ends[move, 0] + w * radii_ends[move, 1]
     return dataclasses.replace(layout, M=M, r_M=r_M), int(np.count_nonzero(move))
+
+
+def blocked_cuts(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float) -> np.ndarray:
+    """(m,) bool: struts whose cut another strut of a node overlaps, with no clear place to move it to.
+
+    Their two hubs have to be one (the B-rep merges them; the STL merges the
+    hubs whose union shows it).
+    """
+    t_m, lo_a, hi_a = _room(nodes, struts, radii_ends, layout, scale)
+    return ((t_m < lo_a) | (t_m > hi_a)) & (lo_a > hi_a)
+
+
+def _room(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float) -> tuple:
+    """Each strut's cut and the span where a cut clears both nodes' struts, as axial distances from its first node, (m,) each."""
+    lo = _clearance(nodes, struts, radii_ends, layout, scale)  # (m, 2): axial distance from each node
+    t_a = np.linalg.norm(layout.A - nodes[struts[:, 0]], axis=1)
+    t_m = t_a + 0.5 * layout.free  # the middle of the free length, from the first node
+    # The ring stays outside both spheres too: A and B lie 0.2 r inside them.
+    lo_a = np.maximum(lo[:, 0], t_a + 0.4 * layout.r_A)
+    hi_a = np.minimum(layout.length - lo[:, 1], t_a + layout.free - 0.4 * layout.r_B)
+    return t_m, lo_a, hi_a
 
 
 def _clearance(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float) -> np.ndarray:

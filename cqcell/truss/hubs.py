@@ -111,6 +111,17 @@ def _groups(nodes, struts, R, free, min_free) -> np.ndarray:
     return labels
 
 
+def merged(labels: np.ndarray, struts: np.ndarray) -> np.ndarray:
+    """(n,) int: ``labels`` with the two hubs of each of ``struts`` (k, 2) int made one, numbered from 0."""
+    if not len(struts):
+        return labels
+    k = int(labels.max()) + 1
+    pairs = labels[struts]
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k, k))
+    _, comp = connected_components(g, directed=False)
+    return comp[labels]
+
+
 def pieces(n_nodes: int, struts: np.ndarray, labels: np.ndarray) -> int:
     """How many separate solids a lattice makes: struts join their nodes, and so does a hub (touching spheres).
 
