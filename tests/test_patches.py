@@ -187,6 +187,30 @@ def test_the_round_end_faces_of_a_rod_mesh_as_o_grids(tmp_path):
         assert np.hypot(centre[0], centre[1]) < 1.0
 
 
+def test_a_filleted_plate_with_holes_keeps_its_top_whole_with_the_fillet_halves(tmp_path):
+    """A block whose top edges and hole rims are filleted: the top and the fillets' halves turned from it are one plate.
+
+    Cut into four disks, that top meshed in 66 % triangles at L = 5 and 138 of its cells were left out thinned; a
+    plate of 80 x 60 x 6 mm with filleted edges and four holes stopped with an error ("struts of neighbouring cells
+    meet ... use a smaller --cell-size").
+    """
+    import cadquery as cq
+
+    from cqcell.config import Config
+    from cqcell.pipeline import Stage, run
+
+    block = cq.Workplane().box(40, 30, 10).edges("|Z").fillet(4).faces(">Z").workplane().pushPoints([(-12, 0), (12, 0)]).hole(6)
+    block = block.faces(">Z").edges().fillet(1)
+    step = tmp_path / "block.step"
+    cq.exporters.export(block, str(step))
+    res = run(step, Config(cell_size=5.0, offset=2.5, stl_only=True), None, until=Stage.GRAPH, figures=False)
+    m = res.mesh
+    assert not any(m.conformity().values())
+    assert len(m.tris) <= 0.05 * m.n_elements
+    assert res.report["offset"]["thinning"]["elements_left_out"] == 0
+    assert res.report["lattice"]["elements_left_out_crowded"] == 0
+
+
 def test_patch_mesh_conforms_across_every_shared_curve(thesis):
     """The thesis half cylinder: three four-sided partitions, no triangle, better than the grid mesher."""
     from cqcell.config import Mesher

@@ -131,14 +131,27 @@ def is_disk(faces: np.ndarray) -> bool:
 
 PLANAR = np.radians(0.5)
 """A region whose face normals all lie this close to their mean is a plane: it flattens exactly, holes and all."""
+FLAT_SHARE = 0.8
+"""A region with holes counts as a plate when this share of its area is plane and the rest rolls off gently."""
+ROLL_OFF = np.radians(60.0)
+"""How far the rest may turn from the plane: the halves of the fillets along its edges and holes (up to 45 degrees)."""
 
 
 def is_planar_with_holes(surface: Surface, members: np.ndarray) -> bool:
-    """True when the faces ``members`` (k,) int form a plane with holes: one outer loop, genus 0."""
+    """True when the faces ``members`` (k,) int form a plane with holes: one outer loop, genus 0.
+
+    The plane may keep the halves of the fillets around its edges and holes
+    (:data:`FLAT_SHARE`, :data:`ROLL_OFF`): the polycube-like clusters give
+    each half of a fillet to the face it turns from. Cut into disks, a
+    filleted block's top of 40 x 30 mm with two holes became four disks and
+    66 % of its cells triangles at L = 5.
+    """
     n = surface.normals[members]
-    mean = (n * surface.areas[members, None]).sum(axis=0)
+    a = surface.areas[members]
+    mean = (n * a[:, None]).sum(axis=0)
     mean /= np.linalg.norm(mean) or 1.0
-    if np.min(n @ mean) < np.cos(PLANAR):
+    cos = n @ mean
+    if np.min(cos) < np.cos(ROLL_OFF) or a[cos >= np.cos(PLANAR)].sum() < FLAT_SHARE * a.sum():
         return False
     faces = surface.faces[members]
     edges, face_edges, counts = edge_table(faces)
