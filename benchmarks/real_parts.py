@@ -9,7 +9,7 @@ the cell. It prints, for each part: success, wall time, struts, % triangles
 of the surface mesh, thinned and left-out cells, the default strut diameter,
 and what ``admesh`` makes of the STL (edges fixed, facets removed / added /
 reversed, normals fixed, parts). The N CAD parts with the smallest
-lattices (fewest cells, area / L^2; ``--step``, 3 by default) also build the
+lattices (fewest cells, area / L^2; ``--step``, 4 by default) also build the
 STEP, and it is re-imported and checked.
 
 The CAD parts are built here with CadQuery. ``--models DIR`` adds
@@ -39,6 +39,10 @@ def _cad_parts() -> dict:
 
     plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
     plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    # The same plate with its outline and the top's edges filleted: cut into disks with its fillets, its top stopped
+    # the run with an error at the settings below.
+    filleted = cq.Workplane().box(80, 60, 6).edges("|Z").fillet(5).faces(">Z").workplane().rect(64, 44, forConstruction=True)
+    filleted = filleted.vertices().hole(6.5).faces(">Z").edges().fillet(1)
     bracket = cq.Workplane("XZ").polyline([(0, 0), (50, 0), (50, 5), (5, 5), (5, 40), (0, 40)]).close().extrude(30)
     bracket = bracket.edges("|Y").fillet(2).faces("<Z").workplane().pushPoints([(30, 15)]).hole(6)
     pocket = cq.Workplane().box(60, 40, 20).edges("|Z").fillet(4).faces(">Z").workplane().rect(40, 24).cutBlind(-12)
@@ -73,6 +77,7 @@ def _cad_parts() -> dict:
     )
     return {
         "plate with bolt pattern": (plate, 6.0),
+        "filleted plate with holes": (filleted, 6.0),
         "filleted L-bracket": (bracket, 5.0),
         "box with pocket and bosses": (pocket, 8.0),
         "revolved vase": (vase, 3.0),
@@ -188,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--models", type=Path, help="folder with spot.obj and rocker-arm.obj (optional)")
     ap.add_argument("--only", help="comma list of part names (substrings) to run")
     ap.add_argument("--out", type=Path, help="keep the outputs here (default: a temporary folder)")
-    ap.add_argument("--step", type=int, default=3, help="build the STEP for the N CAD parts with the fewest cells (default 3)")
+    ap.add_argument("--step", type=int, default=4, help="build the STEP for the N CAD parts with the fewest cells (default 4)")
     ap.add_argument("--timeout", type=float, default=600, help="stop a part after this many seconds (default 600)")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="cqcell-real-parts-"))
