@@ -464,6 +464,12 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         with _timed(report, "stl"):
             mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
     check = how.pop("check")
+    if how.get("loose_removed"):
+        log.warning(
+            "left out %d loose piece(s) of the lattice, under a thousandth of a strut length cubed each, that the trim cuts "
+            "parted from it (they would print loose)",
+            how["loose_removed"],
+        )
     if how.get("cavities_filled"):
         log.warning(
             "filled %d void(s) of up to %.3g across that the lattice enclosed, where struts and node spheres close around "

@@ -231,3 +231,24 @@ def test_a_wall_two_layers_thick_keeps_its_trimmed_lattice_in_the_part():
     kept = (solid(loose) ^ inside).volume()
     assert abs((solid(m) ^ inside).volume() - m.volume) < 1e-3 * m.volume  # nothing stands out of the part
     assert m.volume > 0.8 * kept  # and what the cuts take is what stands out, not the nodes' own halves
+
+
+def test_a_loose_piece_that_the_cuts_part_from_the_lattice_is_left_out(tmp_path):
+    # fcc cells beside a hole of a filleted block: a trim cut parted a piece 0.17 across from both of its hubs, the
+    # trimmed mesh held two bodies, and the run fell back to the untrimmed lattice.
+    import cadquery as cq
+
+    from cqcell.config import Config
+    from cqcell.mesh_out.stl import check_mesh
+    from cqcell.pipeline import Stage, run
+
+    block = cq.Workplane().box(40, 30, 10).edges("|Z").fillet(4).faces(">Z").workplane().pushPoints([(-12, 0), (12, 0)]).hole(6)
+    block = block.faces(">Z").edges().fillet(1)
+    step = tmp_path / "block.step"
+    cq.exporters.export(block, str(step))
+    res = run(step, Config(cell="fcc", cell_size=5.0, offset=2.5, stl_only=True), None, until=Stage.LATTICE, figures=False)
+    stl = res.report["stl"]
+    assert res.report["trim"]["on"] and "failed" not in res.report["trim"]
+    assert stl["method"] == "stitched" and stl["loose_removed"] >= 1
+    check = check_mesh(res.stl_mesh, 1)
+    assert check.ok and check.bodies == 1 and check.open_edges == 0

@@ -101,6 +101,8 @@ def lattice_mesh(
             mesh = trimesh.Trimesh(v, f, process=False)
             check = check_mesh(mesh, bodies)
         mesh, check, info["crumbs_removed"] = _without_crumbs(mesh, check, bodies, length)
+        if trim is not None:
+            mesh, check, info["loose_removed"] = _without_loose(mesh, check, bodies, length)
         if check.ok:
             return _filled(mesh, check, bodies, {"method": "stitched"} | info)
         reason = f"its check failed ({check.as_dict()})"
@@ -110,7 +112,12 @@ def lattice_mesh(
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
     mesh = clean_mesh(man, length)
     mesh, check, crumbs = _without_crumbs(mesh, check_mesh(mesh, bodies), bodies, length)
-    return _filled(mesh, check, bodies, {"method": "batch union", "stitch_failure": reason, "crumbs_removed": crumbs})
+    loose = 0
+    if trim is not None:
+        mesh, check, loose = _without_loose(mesh, check, bodies, length)
+    return _filled(
+        mesh, check, bodies, {"method": "batch union", "stitch_failure": reason, "crumbs_removed": crumbs, "loose_removed": loose}
+    )
 
 
 #: Shells enclosing less than this many strut lengths cubed, of either sign, are crumbs of the union, not material.
@@ -139,6 +146,40 @@ def _without_crumbs(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length
     kept = _without_shells(v, f, shell, crumb)
     log.info("left out %d shell(s) of the union that enclose no volume", count)
     return kept, check_mesh(kept, bodies), count
+
+
+#: A shell beyond the lattice's pieces, enclosing less than this many strut lengths cubed, is a loose piece of a trim.
+LOOSE = 1e-3
+
+
+def _without_loose(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float) -> tuple[trimesh.Trimesh, MeshCheck, int]:
+    """The trimmed mesh without the small pieces that its cuts parted from the lattice, checked again, and how many went.
+
+    Untrimmed, the mesh has one shell per piece of the lattice. Trim cuts
+    can part a sliver of a strut or sphere from both its hubs: on fcc cells
+    beside a hole of a filleted block, a piece 0.17 across enclosing 5.7e-4
+    (a thirtieth of a strut) made a second body, and the run fell back to
+    the untrimmed lattice. Such a piece would print loose, so it goes; only
+    outward shells beyond the ``bodies`` largest, each under :data:`LOOSE`.
+    """
+    if check.bodies <= bodies:
+        return mesh, check, 0
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    shell, signed = _shells(v, f)
+    enclosed = np.bincount(shell, weights=signed, minlength=len(v))
+    outward = np.unique(shell[enclosed[shell] > 0])
+    extra = outward[np.argsort(-enclosed[outward])][bodies:]
+    if not len(extra) or enclosed[extra].max() >= LOOSE * length**3:
+        return mesh, check, 0
+    drop = np.zeros(len(enclosed), dtype=bool)
+    drop[extra] = True
+    kept = _without_shells(v, f, shell, drop)
+    again = check_mesh(kept, bodies)
+    if not again.ok:
+        return mesh, check, 0
+    log.info("left out %d loose piece(s) that the trim cuts parted from the lattice", len(extra))
+    return kept, again, len(extra)
 
 
 def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) -> tuple[trimesh.Trimesh, dict]:
