@@ -27,7 +27,7 @@ def test_a_moved_cut_ring_lies_outside_the_nodes_other_struts():
     nodes, struts, radii = _fan(9.0)
     lay = hub_layout(nodes, struts, radii, True, 1.0)
     k = polygon_scale(SEGMENTS)
-    moved_lay, moved = cleared_layout(nodes, struts, radii, lay, k)
+    moved_lay, moved, _ = cleared_layout(nodes, struts, radii, lay, k)
     assert moved == 3  # the three fanned struts; the opposite one was clear already
     rho = k * radii[:, 0]
     u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
@@ -84,12 +84,11 @@ def test_the_brep_glues_struts_that_part_nowhere_by_joining_their_hubs(direct):
 
     from cqcell.cad.fuse import fuse_lattice
     from cqcell.cad.solids import count, is_valid
-    from cqcell.truss.clear_cuts import blocked_cuts
 
     nodes, struts = _SQUEEZED_NODES, _SQUEEZED_STRUTS
     radii = np.full((len(struts), 2), 0.05225714506943605)
     lay = hub_layout(nodes, struts, radii, True, 1.0)
-    assert blocked_cuts(nodes, struts, radii, cleared_layout(nodes, struts, radii, lay, 1.0)[0], 1.0)[[5, 6]].all()
+    assert cleared_layout(nodes, struts, radii, lay, 1.0)[2][[5, 6]].all()
     res = fuse_lattice(nodes, struts, radii, True, 1.0, direct=direct)
     assert count(res.shape, TopAbs_SOLID) == 1 and is_valid(res.shape)
     assert res.glue_mode in ("full", "none"), res.glue_mode

@@ -38,7 +38,7 @@ from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_ListOfShape
 
 from ..errors import CadError
-from ..truss.clear_cuts import blocked_cuts, cleared_layout
+from ..truss.clear_cuts import cleared_layout
 from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout, merged
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
@@ -382,8 +382,7 @@ def fuse_lattice(
     # A middle disc that another strut of its hub covers in part is not the disc the neighbour's half ends in, and
     # the glue cannot join them (on a filleted block's squeezed diamond cells it gave two solids, and the full
     # boolean that joined them took 92 s): such struts are cut where they part, or else their two hubs are one.
-    lay, _ = cleared_layout(nodes, struts, radii_ends, lay, 1.0)
-    blocked = blocked_cuts(nodes, struts, radii_ends, lay, 1.0)
+    lay, _, blocked = cleared_layout(nodes, struts, radii_ends, lay, 1.0)
     if blocked.any():
         lay = dataclasses.replace(lay, labels=merged(lay.labels, struts[blocked]))
     frames: dict[int, tuple] = {}  # nodes built face by face, with their sphere frames

@@ -142,7 +142,7 @@ def stitched_lattice(
         clean &= ~trim.forced
     # A cut ring inside another strut of its node would move in the hub union: cut where the struts part.
     # On the thin-walled vase this took the struts that failed so from 15,125 of 29,836 to 175.
-    layout, moved = cleared_layout(nodes, struts, radii_ends, layout, k)
+    layout, moved, _ = cleared_layout(nodes, struts, radii_ends, layout, k)
     layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
     unions: dict = {}  # hub unions by their pieces, so that a retry unites only the hubs it changed
     merged_struts = 0

@@ -29,7 +29,9 @@ from .hubs import HubLayout, ends_by_node
 MARGIN = 0.05
 
 
-def cleared_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float) -> tuple[HubLayout, int]:
+def cleared_layout(
+    nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float
+) -> tuple[HubLayout, int, np.ndarray]:
     """``layout`` with each strut's cut point moved, where needed and possible, past the struts it overlaps.
 
     Parameters
@@ -47,13 +49,19 @@ def cleared_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray
         ``M`` and ``r_M`` replaced for the struts that moved; the others keep theirs.
     moved : int
         How many cut points moved.
+    blocked : (m,) bool
+        Struts whose cut another strut of a node overlaps, with no clear
+        place to move it to: their two hubs have to be one (the B-rep merges
+        them; the STL merges the hubs whose union shows it).
     """
     h = layout.length
     p = nodes[struts[:, 0]]
     t_m, lo_a, hi_a = _room(nodes, struts, radii_ends, layout, scale)
-    move = ((t_m < lo_a) | (t_m > hi_a)) & (lo_a <= hi_a)
+    inside = (t_m < lo_a) | (t_m > hi_a)
+    move = inside & (lo_a <= hi_a)
+    blocked = inside & (lo_a > hi_a)
     if not move.any():
-        return layout, 0
+        return layout, 0, blocked
     t = np.clip(t_m, lo_a, hi_a)[move]
     u = (nodes[struts[move, 1]] - p[move]) / h[move, None]
     M = layout.M.copy()
@@ -61,17 +69,7 @@ def cleared_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray
     w = t / h[move]
     r_M = layout.r_M.copy()
     r_M[move] = (1 - w) * radii_ends[move, 0] + w * radii_ends[move, 1]
-    return dataclasses.replace(layout, M=M, r_M=r_M), int(np.count_nonzero(move))
-
-
-def blocked_cuts(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float) -> np.ndarray:
-    """(m,) bool: struts whose cut another strut of a node overlaps, with no clear place to move it to.
-
-    Their two hubs have to be one (the B-rep merges them; the STL merges the
-    hubs whose union shows it).
-    """
-    t_m, lo_a, hi_a = _room(nodes, struts, radii_ends, layout, scale)
-    return ((t_m < lo_a) | (t_m > hi_a)) & (lo_a > hi_a)
+    return dataclasses.replace(layout, M=M, r_M=r_M), int(np.count_nonzero(move)), blocked
 
 
 def _room(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, layout: HubLayout, scale: float) -> tuple:
