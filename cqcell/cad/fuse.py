@@ -129,14 +129,17 @@ def _sound_hub(shape: TopoDS_Shape, discs: list | None, probes: np.ndarray | Non
     solids = subshapes(shape, TopAbs_SOLID)
     if len(solids) != 1 and not (discs and solids and all(_touches_disc(s, discs) for s in solids)):
         return False
-    if probes is not None and len(probes) and not holds(shape, probes, 1e-7 * _probe_scale(probes)):
+    if not _holds_probes(shape, probes):
         return False
     return is_valid(shape)
 
 
-def _probe_scale(probes: np.ndarray) -> float:
-    """A length of the probes' hub: their spread, or 1 for a single probe."""
-    return float(np.ptp(probes, axis=0).max()) if len(probes) > 1 else 1.0
+def _holds_probes(shape: TopoDS_Shape, probes: np.ndarray | None) -> bool:
+    """Whether ``shape`` holds every probe (k, 3), to a ten-millionth of their spread; True without probes."""
+    if probes is None or not len(probes):
+        return True
+    spread = float(np.ptp(probes, axis=0).max()) if len(probes) > 1 else 1.0
+    return holds(shape, probes, 1e-7 * spread)
 
 
 def _probes(stubs) -> np.ndarray:
@@ -263,7 +266,7 @@ def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = Non
         hub = _try_fuse([hub, p], fuzzy)
         if hub is None or not _sound_hub(hub, None):
             return None
-    return hub if probes is None or holds(hub, probes, 1e-7 * _probe_scale(probes)) else None
+    return hub if _holds_probes(hub, probes) else None
 
 
 def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
