@@ -33,15 +33,15 @@ def node_radii(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, no
     out = node_scale * rmax
     for s, e in zip(bounds[:-1], bounds[1:]):
         if e - s < 2:
-            # A strut's free end: a sphere of the strut's own radius would meet it tangentially along its equator, a
-            # case OCCT's fuse and STEP reader get wrong (the hub lost its half-strut; the sphere read back 0.3 % off).
-            # The ring then lies 0.2 r from the centre, as between two struts in line.
-            out[ends[s]] = max(out[ends[s]], rmax[ends[s]] * np.sqrt(1.0 + 0.2**2))
-            continue
-        v = dirs[s:e]
-        cos = v @ v.T
-        np.fill_diagonal(cos, -1.0)
-        theta = float(np.arccos(np.clip(cos.max(), -1.0, 1.0)))
+            # A strut's free end counts as two struts in line: a sphere of the strut's own radius would meet it
+            # tangentially along its equator, a case OCCT's fuse and STEP reader get wrong (the hub lost its
+            # half-strut; the sphere read back 0.3 % off). Its ring then lies 0.2 r from the centre.
+            theta = np.pi
+        else:
+            v = dirs[s:e]
+            cos = v @ v.T
+            np.fill_diagonal(cos, -1.0)
+            theta = float(np.arccos(np.clip(cos.max(), -1.0, 1.0)))
         r = rmax[ends[s]]
         if theta < 1e-6:
             need = max_node_scale * r
