@@ -100,9 +100,7 @@ def lattice_mesh(
             v, f = _float32_safe(v, f, length)
             mesh = trimesh.Trimesh(v, f, process=False)
             check = check_mesh(mesh, bodies)
-        mesh, check, info["crumbs_removed"] = _without_crumbs(mesh, check, bodies, length)
-        if trim is not None:
-            mesh, check, info["loose_removed"] = _without_loose(mesh, check, bodies, length)
+        mesh, check, info["crumbs_removed"], info["loose_removed"] = _without_strays(mesh, check, bodies, length, trim is not None)
         if check.ok:
             return _filled(mesh, check, bodies, {"method": "stitched"} | info)
         reason = f"its check failed ({check.as_dict()})"
@@ -111,10 +109,7 @@ def lattice_mesh(
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
     mesh = clean_mesh(man, length)
-    mesh, check, crumbs = _without_crumbs(mesh, check_mesh(mesh, bodies), bodies, length)
-    loose = 0
-    if trim is not None:
-        mesh, check, loose = _without_loose(mesh, check, bodies, length)
+    mesh, check, crumbs, loose = _without_strays(mesh, check_mesh(mesh, bodies), bodies, length, trim is not None)
     return _filled(
         mesh, check, bodies, {"method": "batch union", "stitch_failure": reason, "crumbs_removed": crumbs, "loose_removed": loose}
     )
@@ -122,64 +117,59 @@ def lattice_mesh(
 
 #: Shells enclosing less than this many strut lengths cubed, of either sign, are crumbs of the union, not material.
 CRUMB = 1e-9
-
-
-def _without_crumbs(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float) -> tuple[trimesh.Trimesh, MeshCheck, int]:
-    """The mesh without shells of no volume, checked again, and how many went.
-
-    manifold3d leaves such shells where trimmed pieces meet at a node's
-    centre: on the revolved vase two of 0.003 across, enclosing 3e-12 and
-    -8e-17, which counted as a second body and a void and made the trimmed
-    lattice fail its check. Only when the check counts more bodies or voids
-    than expected is the mesh searched.
-    """
-    if check.bodies <= bodies and not check.cavities:
-        return mesh, check, 0
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    f = np.asarray(mesh.faces, dtype=np.int64)
-    shell, signed = _shells(v, f)
-    enclosed = np.bincount(shell, weights=signed, minlength=len(v))
-    crumb = np.abs(enclosed) < CRUMB * length**3
-    count = int(np.count_nonzero(crumb[np.unique(shell)]))
-    if not count:
-        return mesh, check, 0
-    kept = _without_shells(v, f, shell, crumb)
-    log.info("left out %d shell(s) of the union that enclose no volume", count)
-    return kept, check_mesh(kept, bodies), count
-
-
 #: A shell beyond the lattice's pieces, enclosing less than this many strut lengths cubed, is a loose piece of a trim.
 LOOSE = 1e-3
 
 
-def _without_loose(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float) -> tuple[trimesh.Trimesh, MeshCheck, int]:
-    """The trimmed mesh without the small pieces that its cuts parted from the lattice, checked again, and how many went.
+def _without_strays(
+    mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float, trimmed: bool
+) -> tuple[trimesh.Trimesh, MeshCheck, int, int]:
+    """The mesh without crumbs and, when ``trimmed``, without loose pieces; checked again; and how many of each went.
 
-    Untrimmed, the mesh has one shell per piece of the lattice. Trim cuts
-    can part a sliver of a strut or sphere from both its hubs: on fcc cells
-    beside a hole of a filleted block, a piece 0.17 across enclosing 5.7e-4
-    (a thirtieth of a strut) made a second body, and the run fell back to
-    the untrimmed lattice. Such a piece would print loose, so it goes; only
-    outward shells beyond the ``bodies`` largest, each under :data:`LOOSE`.
+    Crumbs are shells of no volume (:data:`CRUMB`, either sign): manifold3d
+    leaves them where trimmed pieces meet at a node's centre, on the revolved
+    vase two of 0.003 across enclosing 3e-12 and -8e-17, which counted as a
+    second body and a void and made the trimmed lattice fail its check.
+
+    Loose pieces are outward shells beyond the ``bodies`` largest, each under
+    :data:`LOOSE`. Untrimmed, the mesh has one shell per piece of the
+    lattice, but a trim cut can part a sliver of a strut or sphere from both
+    its hubs: on fcc cells beside a hole of a filleted block, a piece 0.17
+    across enclosing 5.7e-4 (a thirtieth of a strut) made a second body, and
+    the run fell back to the untrimmed lattice. Such a piece would print
+    loose, so it goes, if the mesh then passes its check.
+
+    The mesh is searched only when the check counts more bodies or voids
+    than expected, and its shells are found once for both.
     """
-    if check.bodies <= bodies:
-        return mesh, check, 0
+    if check.bodies <= bodies and not check.cavities:
+        return mesh, check, 0, 0
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     shell, signed = _shells(v, f)
     enclosed = np.bincount(shell, weights=signed, minlength=len(v))
-    outward = np.unique(shell[enclosed[shell] > 0])
+    present = np.zeros(len(enclosed), dtype=bool)
+    present[shell] = True
+    crumb = present & (np.abs(enclosed) < CRUMB * length**3)
+    crumbs = int(np.count_nonzero(crumb))
+    if crumbs:
+        log.info("left out %d shell(s) of the union that enclose no volume", crumbs)
+        mesh = _without_shells(v, f, shell, crumb)
+        check = check_mesh(mesh, bodies)
+    if not trimmed or check.bodies <= bodies:
+        return mesh, check, crumbs, 0
+    outward = np.flatnonzero(present & ~crumb & (enclosed > 0))
     extra = outward[np.argsort(-enclosed[outward])][bodies:]
     if not len(extra) or enclosed[extra].max() >= LOOSE * length**3:
-        return mesh, check, 0
-    drop = np.zeros(len(enclosed), dtype=bool)
+        return mesh, check, crumbs, 0
+    drop = crumb.copy()
     drop[extra] = True
     kept = _without_shells(v, f, shell, drop)
     again = check_mesh(kept, bodies)
     if not again.ok:
-        return mesh, check, 0
+        return mesh, check, crumbs, 0
     log.info("left out %d loose piece(s) that the trim cuts parted from the lattice", len(extra))
-    return kept, again, len(extra)
+    return kept, again, crumbs, len(extra)
 
 
 def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) -> tuple[trimesh.Trimesh, dict]:
