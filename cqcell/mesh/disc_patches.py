@@ -25,7 +25,7 @@ from .coons import numbered_patch
 from .grid import Patch
 from .optimise import optimise_quads
 from .partition import Partitions
-from .patches import PATCH_CORNER, STRAIGHT, chain_of_pairs, lift_patch, node_uv, single_loops, turns
+from .patches import PATCH_CORNER, STRAIGHT, chain_of_pairs, lift_patch, node_uv, ring_chains, single_loops, turns
 from .quality import loop_area
 
 INNER = 0.6
@@ -64,7 +64,7 @@ def find_discs(
         r = np.linalg.norm(puv - puv.mean(axis=0), axis=1)
         if r.max() > ROUND * r.min():
             continue
-        chains = [pair_chain.get((min(a, b), max(a, b))) for a, b in zip(ring.tolist(), np.roll(ring, -1).tolist())]
+        chains = ring_chains(ring, pair_chain)
         if None in chains:
             continue
         found.append(DiscSides(p, sorted(set(chains)), float(nodes.chain_lengths[sorted(set(chains))].sum())))

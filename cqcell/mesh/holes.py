@@ -22,7 +22,7 @@ from .coons import grid_quads
 from .grid import Patch, flat_partition, locate
 from .optimise import optimise_quads
 from .partition import Partitions, is_planar_with_holes
-from .patches import PatchSides, chain_of_pairs, four_sides, node_uv, outline_grid
+from .patches import PatchSides, chain_of_pairs, four_sides, node_uv, outline_grid, ring_chains
 from .quality import loop_area, polygon_areas
 
 log = logging.getLogger(__name__)
@@ -91,7 +91,7 @@ def find_holed_plates(
         for k, (ring, puv) in enumerate(zip(rings, puvs)):
             if k == outer:
                 continue
-            lines = {pair_chain.get((min(a, b), max(a, b))) for a, b in zip(ring.tolist(), np.roll(ring, -1).tolist())}
+            lines = set(ring_chains(ring, pair_chain))
             if None in lines:
                 break
             extent = [float(np.ptp(puv @ e)) for e in (e0, e1)]

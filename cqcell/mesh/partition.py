@@ -130,7 +130,7 @@ def is_disk(faces: np.ndarray) -> bool:
 
 
 PLANAR = np.radians(0.5)
-"""A region whose face normals all lie this close to their mean is a plane: it flattens exactly, holes and all."""
+"""Faces whose normals lie this close to their region's mean normal are its plane."""
 FLAT_SHARE = 0.8
 """A region with holes counts as a plate when this share of its area is plane and the rest rolls off gently."""
 ROLL_OFF = np.radians(60.0)

@@ -163,6 +163,11 @@ def chain_of_pairs(nodes: BoundaryNodes) -> dict[tuple[int, int], int]:
     return out
 
 
+def ring_chains(ring: np.ndarray, pair_chain: dict) -> list[int | None]:
+    """The boundary line of each step of a closed ``ring`` (k,) int of nodes, None where a step is on none."""
+    return [pair_chain.get((min(a, b), max(a, b))) for a, b in zip(ring.tolist(), np.roll(ring, -1).tolist())]
+
+
 def corner_sides(
     ring: np.ndarray, puv: np.ndarray, nodes: BoundaryNodes, pair_chain: dict, orientation: float = 0.0, reflex: bool = False
 ) -> tuple[np.ndarray, list[list[int]]] | None:
