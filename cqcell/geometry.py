@@ -152,12 +152,11 @@ def flip_flat_corners(
             break
         # Every triangle a flip could meet touches a flat triangle's corner: index just those.
         near = np.flatnonzero(faces_touching(tris, tris[bad], len(points)))
-        owner: dict[tuple[int, int], int] = {}
-        edges: set[tuple[int, int]] = set()
-        for i, t in zip(near.tolist(), tris[near].tolist()):
-            for k in range(3):
-                owner[(t[k], t[(k + 1) % 3])] = i
-                edges.add((min(t[k], t[(k + 1) % 3]), max(t[k], t[(k + 1) % 3])))
+        # Directed edge -> its triangle, and the undirected edges, built in C loops (a Python loop per corner took 1 s on fandisk).
+        t_near = tris[near]
+        a, b = t_near.ravel(), np.roll(t_near, -1, axis=1).ravel()
+        owner: dict[tuple[int, int], int] = dict(zip(zip(a.tolist(), b.tolist(), strict=True), np.repeat(near, 3).tolist(), strict=True))
+        edges: set[tuple[int, int]] = set(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist(), strict=True))
         done: set[int] = set()
         for i, c in zip(bad.tolist(), bad_cos):
             if i in done:
