@@ -10,6 +10,13 @@ order, and give the same results.
 
 Workers are spawned, never forked: a forked child inherits the thread pools
 of OCCT and the mesh engine and can deadlock. Shapes travel as BRep bytes.
+
+Work of the run's critical path that no dask worker is started for (the
+STL stage's hulls and unions, the figures of an ``--stl-only`` run) can go
+to a :class:`SideProcess` instead: one spawned process beside this one, with
+no event loop. On 2 cores
+a dask worker ran the same hub unions 1.5 times slower than this process,
+while a plain second process ran them at full speed.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import logging
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -71,6 +79,7 @@ class Engine:
         self.size = int(workers or os.cpu_count() or 1)
         self._client = None
         self._cluster = None
+        self._side: SideProcess | None = None
 
     @classmethod
     def here(cls) -> Engine:
@@ -170,6 +179,18 @@ class Engine:
         """``fn(*args, **kwargs)`` run here when its result is asked for: work too small to send."""
         return Pending(None, lambda: fn(*args, **kwargs))
 
+    def side(self) -> SideProcess | None:
+        """The process beside this one, started on first use; None when tasks run here (one worker) or on one core."""
+        if self.serial or (os.cpu_count() or 1) < 2:
+            return None
+        if self._side is None:
+            try:
+                self._side = SideProcess()
+            except OSError as exc:  # no second process here: the work stays in this one
+                log.info("no side process: %s", exc)
+                return None
+        return self._side
+
     def peak_memory_mb(self) -> dict:
         """Peak resident memory of this process and of every worker the engine has started or reached, in MB."""
         out = {"main": _peak_rss_mb()}
@@ -182,8 +203,10 @@ class Engine:
 
     def close(self) -> None:
         """Stop the embedded cluster; a user's cluster keeps running."""
-        client, cluster = self._client, self._cluster
-        self._client = self._cluster = None
+        client, cluster, side = self._client, self._cluster, self._side
+        self._client = self._cluster = self._side = None
+        if side is not None:
+            side.close()
         if client is not None:
             with contextlib.suppress(Exception):
                 client.close(timeout=10)
@@ -292,6 +315,134 @@ class Pending:
         if self._client is not None:
             with contextlib.suppress(Exception):
                 self._client.cancel([self._future])
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ctrl-C ignored here for a moment: a process spawned meanwhile inherits that, from its first instruction."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _side_loop(conn) -> None:
+    """The side process: run each pickled ``(fn, args)`` received and send back ``("ok", result)`` or ``("error", exc)``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run that started it stops it
+    import pickle
+
+    while True:
+        try:
+            task = conn.recv_bytes()
+        except EOFError:
+            return
+        try:
+            fn, args = pickle.loads(task)
+            answer = ("ok", fn(*args))
+        except BaseException as exc:  # sent back to the run, which raises it
+            answer = ("error", exc)
+        try:
+            data = pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as exc:
+            data = pickle.dumps(("error", RuntimeError(f"the answer could not be sent: {type(exc).__name__}: {exc}")))
+        conn.send_bytes(data)
+
+
+class SideProcess:
+    """One spawned process that runs functions of cqcell's modules, in the order sent.
+
+    Tasks go out through a thread of this process, so that sending a large
+    task never waits for the process to take it: it may be sending a large
+    answer meanwhile, which is read when its result is asked for. It ignores
+    Ctrl-C; :meth:`close` ends it, also in the middle of a task.
+    """
+
+    def __init__(self) -> None:
+        import multiprocessing
+        import queue
+        import threading
+
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe(duplex=True)
+        self._proc = ctx.Process(target=_side_loop, args=(child,), daemon=True)
+        with main_hidden(), _sigint_ignored():  # a Ctrl-C while it starts up would print its traceback
+            self._proc.start()
+        child.close()  # the child holds its own end: reading ours fails once it dies
+        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._sender = threading.Thread(target=self._send_all, name="cqcell-side-sender", daemon=True)
+        self._sender.start()
+        self._sent = self._received = 0
+        self._answers: dict[int, bytes] = {}
+        self._started = time.perf_counter()
+
+    def age(self) -> float:
+        """Seconds since the process was started."""
+        return time.perf_counter() - self._started
+
+    def _send_all(self) -> None:
+        while (data := self._outbox.get()) is not None:
+            try:
+                self._conn.send_bytes(data)
+            except OSError:  # the process ended; whoever waits for an answer finds out
+                return
+
+    def submit(self, fn: Callable, *args) -> SideTask:
+        """Send ``fn(*args)`` and return at once; the process runs what it is sent in order."""
+        import pickle
+
+        self._outbox.put(pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL))  # pickled here: a failure raises here
+        self._sent += 1
+        return SideTask(self, self._sent - 1)
+
+    def answer(self, number: int):
+        """The result of the task sent as ``number`` (0 the first), raising its exception."""
+        import pickle
+
+        while number not in self._answers:
+            try:
+                self._answers[self._received] = self._conn.recv_bytes()
+            except (EOFError, OSError):
+                self._proc.join(timeout=1)
+                raise CadError(f"the side process ended with status {self._proc.exitcode} during a task") from None
+            self._received += 1
+        status, value = pickle.loads(self._answers.pop(number))
+        if status != "ok":
+            raise value
+        return value
+
+    def close(self) -> None:
+        """End the process at once, whatever it is doing."""
+        self._outbox.put(None)
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join()
+        self._conn.close()
+
+
+class SideTask:
+    """One function sent to a :class:`SideProcess`."""
+
+    def __init__(self, side: SideProcess, number: int) -> None:
+        self._side, self._number = side, number
+        self._outcome: tuple | None = None
+
+    def result(self):
+        """The function's result; its exception is raised here, again on every call."""
+        if self._outcome is None:
+            try:
+                self._outcome = (True, self._side.answer(self._number))
+            except Exception as exc:
+                self._outcome = (False, exc)
+        ok, value = self._outcome
+        if not ok:
+            raise value
+        return value
 
 
 def _peak_rss_mb() -> float:

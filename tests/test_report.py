@@ -159,7 +159,7 @@ def test_a_figure_job_reports_a_failed_drawing_and_stops_when_cancelled(tmp_path
         FigureJob(SimpleNamespace(), tmp_path).result()  # inputs without arrays
     job = FigureJob(SimpleNamespace(), tmp_path)
     job.cancel()
-    assert not job._proc.is_alive()
+    assert not job._side._proc.is_alive()
 
 
 def test_figures_whose_second_process_fails_are_drawn_in_the_run_itself(tmp_path, monkeypatch):
