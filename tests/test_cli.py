@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -321,22 +322,34 @@ def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path, group):
     stl = write_binary_stl(tmp_path / "s.stl", half_cylinder())
     out = tmp_path / "out"
     cell = ["--cell", "diamond", "--cell-size", "0.35", "--offset", "0.33", "--sample-length", "0.025", "--strut-diameter", "0.042"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "cqcell", "run", str(stl), *cell, "--angle-criterion", "0.87", "--out", str(out)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    workers: list[int] = []
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        workers = [c for c in _descendants(proc.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()]
-        if len(workers) >= 2:
-            break
-        time.sleep(0.2)
+    proc = _run_in_session([str(stl), *cell, "--angle-criterion", "0.87", "--out", str(out)])
+    workers = _spawned(proc, 2)
     assert workers, "the run never started its workers"
     time.sleep(3)  # the workers are building hubs
+    _interrupt_cleanly(proc, out, workers, group)
+
+
+def _run_in_session(args: list[str]) -> subprocess.Popen:
+    """``cqcell run *args`` as a terminal's foreground job would run it: its own process group, stderr read back."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "cqcell", "run", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+
+
+def _spawned(proc: subprocess.Popen, count: int) -> list[int]:
+    """Up to two minutes' wait for ``count`` spawned processes under ``proc``: their pids (fewer if it ended first)."""
+    found: list[int] = []
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        found = [c for c in _descendants(proc.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()]
+        if len(found) >= count:
+            break
+        time.sleep(0.1)
+    return found
+
+
+def _interrupt_cleanly(proc: subprocess.Popen, out: Path, spawned: list[int], group: bool) -> None:
+    """Ctrl-C ``proc`` (its whole process group when ``group``): exit 130, one stderr line, no output, no process left."""
     if group:
         os.killpg(proc.pid, signal.SIGINT)
     else:
@@ -346,4 +359,17 @@ def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path, group):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists() or not any(out.iterdir())
     time.sleep(1)
-    assert not [w for w in workers if os.path.exists(f"/proc/{w}")]
+    assert not [p for p in spawned if os.path.exists(f"/proc/{p}")]
+
+
+def test_ctrl_c_while_the_side_process_builds_hub_unions_stops_cleanly(tmp_path):
+    # A hub-heavy lattice, STL only: 1,716 of its 3,373 nodes are union hubs, about 20 s of unions, of
+    # which the side process takes a share. A terminal's Ctrl-C reaches it too; it ignores it, and the run ends it.
+    stl = write_binary_stl(tmp_path / "s.stl", half_cylinder())
+    out = tmp_path / "out"
+    cell = ["--cell-size", "0.1", "--offset", "0.08", "--strut-diameter", "0.012", "--stl-only", "--figures", "none"]
+    proc = _run_in_session([str(stl), *cell, "--out", str(out)])
+    side = _spawned(proc, 1)
+    assert side, "the run never started its side process"
+    time.sleep(1.5)  # importing, then uniting hubs
+    _interrupt_cleanly(proc, out, side, group=True)

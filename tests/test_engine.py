@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -176,9 +177,10 @@ def test_an_unreachable_scheduler_is_a_clear_error(cylinder, tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-def test_hulls_and_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch):
+@pytest.fixture(scope="module")
+def hub_lattice():
+    """A lattice with union hubs, and its mesh built in this process alone: (graph, hub layout, mesh, stats)."""
     from cqcell.config import Config
-    from cqcell.mesh_out import stitch
     from cqcell.mesh_out.stl import lattice_mesh
     from cqcell.pipeline import graph_stage, hub_layout_of, mesh_stage, prepare
 
@@ -188,7 +190,15 @@ def test_hulls_and_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypa
     g = res.graph
     layout = hub_layout_of(res)
     here, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True)
-    assert how["method"] == "stitched" and how["union_hubs"] > 8
+    assert how["method"] == "stitched" and how["union_hubs"] > 8 and how["side_share"] == 0
+    return g, layout, here, how
+
+
+def test_hulls_and_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypatch, hub_lattice):
+    from cqcell.mesh_out import stitch
+    from cqcell.mesh_out.stl import lattice_mesh
+
+    g, layout, here, how = hub_lattice
     monkeypatch.setattr(stitch, "_MIN_TASK_HUBS", 1)
     monkeypatch.setattr(stitch, "_MIN_TASK_WORKERS", 2)
     monkeypatch.setattr(stitch, "_HULL_BLOCK", 16)  # the node hulls go to the workers too, in blocks of 16
@@ -258,3 +268,85 @@ def test_a_task_past_its_time_limit_is_stopped_with_its_worker_and_the_engine_go
         assert engine.submit(sum, [1, 2, 3]).result(timeout=60) == 6
         pids = set(engine.client().run(os.getpid).values())
     assert len(pids) == 2 and os.getpid() not in pids and pid != os.getpid()
+
+
+def _echo_sum(a: np.ndarray) -> tuple[np.ndarray, float]:
+    return a, float(a.sum())
+
+
+def test_the_side_process_answers_each_task_raises_its_errors_and_passes_large_arrays_both_ways():
+    from cqcell.engine import SideProcess
+
+    side = SideProcess()
+    try:
+        big = np.arange(6_000_000, dtype=np.float64)  # 48 MB each way: more than a pipe holds
+        t_big = side.submit(_echo_sum, big)
+        t_err = side.submit(int, "not a number")
+        t_small = side.submit(divmod, 17, 5)
+        assert t_small.result() == (3, 2)  # asked for first, sent last
+        assert t_small.result() == (3, 2)  # and again, without waiting for a second answer
+        for _ in range(2):
+            with pytest.raises(ValueError, match="not a number"):
+                t_err.result()
+        back, total = t_big.result()
+        assert np.array_equal(back, big) and total == float(big.sum())
+        with pytest.raises((pickle.PicklingError, AttributeError)):  # a function that cannot be sent fails where it is sent
+            side.submit(lambda: 1)
+        assert side.submit(max, 2, 9).result() == 9  # and the process goes on
+    finally:
+        side.close()
+
+
+def test_a_side_process_that_dies_is_a_clear_error_and_close_ends_a_running_task():
+    from cqcell.engine import SideProcess
+    from cqcell.errors import CadError
+
+    side = SideProcess()
+    try:
+        with pytest.raises(CadError, match="side process ended with status 3"):
+            side.submit(os._exit, 3).result()
+    finally:
+        side.close()
+    side = SideProcess()
+    side.submit(time.sleep, 60)
+    t0 = time.monotonic()
+    side.close()
+    assert time.monotonic() - t0 < 10 and not side._proc.is_alive()
+
+
+def test_hulls_and_unions_shared_with_the_side_process_give_the_same_mesh_byte_for_byte(monkeypatch, hub_lattice):
+    from cqcell.mesh_out import stitch
+    from cqcell.mesh_out.stl import lattice_mesh
+
+    g, layout, here, how = hub_lattice
+    # However little there is to do, and however young the process, it takes half of it.
+    monkeypatch.setattr(stitch, "_SIDE_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(stitch, "_SIDE_START", 0.0)
+    monkeypatch.setattr(stitch, "_SIDE_LATENCY", 0.0)
+    with Engine(workers=2) as engine:
+        shared, how2 = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True, engine=engine)
+        assert not engine.started  # no dask cluster: only the side process
+    assert how2["side_share"] == 0.5 and how2["union_hubs"] == how["union_hubs"]
+    assert np.array_equal(here.vertices, shared.vertices) and np.array_equal(here.faces, shared.faces)
+
+
+def test_a_lattice_without_union_hubs_shares_its_hulls_with_the_side_process(monkeypatch):
+    # The diamond cell on the half cylinder: every node is clean, so the side process gets hulls and no union.
+    from cqcell.config import Config
+    from cqcell.mesh_out import stitch
+    from cqcell.mesh_out.stl import lattice_mesh
+    from cqcell.pipeline import graph_stage, hub_layout_of, mesh_stage, prepare
+
+    cfg = Config(cell_size=0.35, offset=0.33, cell="diamond", angle_criterion=0.87, sample_length=0.025, strut_diameter=0.042)
+    res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
+    graph_stage(res)
+    g, layout = res.graph, hub_layout_of(res)
+    here, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True)
+    assert how["method"] == "stitched" and how["union_hubs"] == 0
+    monkeypatch.setattr(stitch, "_SIDE_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(stitch, "_SIDE_START", 0.0)
+    monkeypatch.setattr(stitch, "_SIDE_LATENCY", 0.0)
+    with Engine(workers=2) as engine:
+        shared, how2 = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True, engine=engine)
+    assert how2["side_share"] == 0.5 and how2["method"] == "stitched"
+    assert np.array_equal(here.vertices, shared.vertices) and np.array_equal(here.faces, shared.faces)

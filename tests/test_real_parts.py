@@ -215,21 +215,27 @@ def test_two_solids_in_a_step_give_two_valid_solids(tmp_path):
 
 
 @pytest.mark.parametrize("trim", [False, None], ids=["untrimmed", "trimmed by default"])
-def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path, trim):
+def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tmp_path, trim, monkeypatch):
     """Short struts in thinned cells overlap their neighbours' cut rings: those hubs merge, and nothing falls back.
 
-    The stitched mesh has the volume of one batch union of the same pieces, cut by the same trim plan.
+    The stitched mesh has the volume of one batch union of the same pieces, cut by the same trim plan. The
+    rounds that merge hubs build no clean node's hull twice.
     """
     import shutil
 
+    from cqcell.mesh_out import stitch
     from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, write_mesh
     from cqcell.pipeline import Stage, _trim_plan, hub_layout_of, run
 
+    hulled: list[tuple] = []
+    real_hulls = stitch.hull_faces
+    monkeypatch.setattr(stitch, "hull_faces", lambda items, n: hulled.extend(tuple(c) for *_, c in items) or real_hulls(items, n))
     block = cq.Workplane().box(30, 20, 12).faces(">Z").workplane().hole(3)
     stl = _stl(block, tmp_path / "block.stl")
-    res = run(stl, Config(cell_size=4, offset=2, stl_only=True, trim=trim), None, until=Stage.LATTICE, figures=False)
+    res = run(stl, Config(cell_size=4, offset=2, stl_only=True, trim=trim, workers=1), None, until=Stage.LATTICE, figures=False)
     how = res.report["stl"]
     assert how["method"] == "stitched" and how["struts_merged_into_hubs"] > 0 and how["ok"], how
+    assert len(hulled) >= how["clean_nodes"] and len(set(hulled)) == len(hulled)
     assert res.report["trim"]["on"] is (trim is None)  # a closed part is trimmed unless told not to be
     g = res.graph
     layout = hub_layout_of(res)

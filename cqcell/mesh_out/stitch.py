@@ -105,6 +105,8 @@ def stitched_lattice(
         Sides of each strut's polygon.
     engine : cqcell.engine.Engine or None
         Where the hub unions run, in chunks, once there are enough; None: here.
+        An engine whose cluster has not started lends its side process a
+        share of the hulls and unions instead, when they would take a second or more.
     trim : TrimPlan or None
         Cuts at the cells' envelope: its nodes become union hubs, each piece
         cut before the union; a strut in the envelope is a half prism whose
@@ -116,7 +118,8 @@ def stitched_lattice(
     faces : (f, 3) int
         Outward wound.
     stats : dict
-        ``clean_nodes``, ``union_hubs``, ``struts_merged_into_hubs`` (struts
+        ``clean_nodes``, ``union_hubs``, ``side_share`` (the largest share of a
+        round's hulls and unions that the side process built), ``struts_merged_into_hubs`` (struts
         whose cut ring a hub's other pieces overlapped, so that the hubs at
         both ends became one), and ``first_union_face``: faces from there on
         come from boolean unions (the others have no needles).
@@ -144,15 +147,15 @@ def stitched_lattice(
     # On the thin-walled vase this took the struts that failed so from 15,125 of 29,836 to 175.
     layout, moved, _ = cleared_layout(nodes, struts, radii_ends, layout, k)
     layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
-    unions: dict = {}  # hub unions by their pieces, so that a retry unites only the hubs it changed
+    rounds = _Rounds()
     merged_struts = 0
     for _ in range(8):
         split = layout.split(struts)
         try:
             v, f, stats = _assemble(
-                nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine, trim
+                nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, rounds, engine, trim
             )
-            return v, f, stats | {"struts_merged_into_hubs": merged_struts, "cut_points_moved": moved}
+            return v, f, stats | {"struts_merged_into_hubs": merged_struts, "cut_points_moved": moved, "side_share": max(rounds.shares)}
         except _NodeFailed as exc:
             clean[exc.nodes] = False  # build them as unions instead
         except _HubFailed as exc:
@@ -169,6 +172,15 @@ def stitched_lattice(
             clean[merged] = False
             merged_struts += len(exc.struts)
     raise StitchError("node hulls or hub unions kept failing")
+
+
+@dataclasses.dataclass
+class _Rounds:
+    """What a retry of the assembly keeps from the rounds before it."""
+
+    unions: dict = dataclasses.field(default_factory=dict)  # hub unions by their pieces: a retry unites only the hubs it changed
+    hulls: dict = dataclasses.field(default_factory=dict)  # clean nodes' hull triangles, which a retry does not change
+    shares: list = dataclasses.field(default_factory=list)  # of each round's hulls and unions, what the side process built
 
 
 class _NodeFailed(Exception):
@@ -208,8 +220,9 @@ def _sector_rings(circle: np.ndarray, u: np.ndarray, trim: TrimPlan, n: int) -> 
 
 
 def _assemble(
-    nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, unions, engine=None, trim=None
+    nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, rounds, engine=None, trim=None
 ):
+    unions, hulls = rounds.unions, rounds.hulls
     mesh = _Builder()
     rho_m = k * layout.r_M
     m = len(struts)
@@ -227,10 +240,27 @@ def _assemble(
     cut_pts[sel] = layout.M[sel, None, :] + rho_m[sel, None, None] * circle[sel]
     cut_ring[sel] = mesh.add_vertices(cut_pts[sel].reshape(-1, 3)).reshape(-1, n)
     ring_xyz = np.vstack(mesh.blocks) if mesh.blocks else np.zeros((0, 3))
-    # Hub unions go to the workers first; the hulls are built here meanwhile.
+    # Clean nodes' strut ends, by node: their hulls are built below.
+    inc_s = np.concatenate([np.arange(m), np.arange(m)])
+    inc_e = np.concatenate([np.zeros(m, np.int64), np.ones(m, np.int64)])
+    inc_v = np.concatenate([struts[:, 0], struts[:, 1]])
+    keep = clean[inc_v]
+    inc_s, inc_e, inc_v = inc_s[keep], inc_e[keep], inc_v[keep]
+    order = np.argsort(inc_v, kind="stable")
+    inc_s, inc_e, inc_v = inc_s[order], inc_e[order], inc_v[order]
+    bounds = np.flatnonzero(np.r_[True, inc_v[1:] != inc_v[:-1], True]) if len(inc_v) else np.zeros(1, np.int64)
+    known = np.array([int(v) in hulls for v in inc_v[bounds[:-1]]], dtype=bool)  # hulls of an earlier round
+    hulls_n = int(np.count_nonzero(~known))
+    # Hub unions go to the workers first, or a share of them and of the hulls to the side process; the rest is built here.
     by_hub = _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k)
     workers = engine if _workers_help(engine) else None
-    unions_done = _start_unions(workers, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n, trim)
+    beside = engine if workers is None and engine is not None and not engine.started else None  # no dask workers at work
+    hull_seconds = _HULL_POINT_SECONDS * hulls_n * (len(inc_v) * n // max(len(known), 1) + len(unit) // 2)
+    unions_done, share, side = _start_unions(
+        workers, by_hub, unions, nodes, struts, radii_ends, layout, circle, cut_pts, k, n, trim, beside, hull_seconds
+    )
+    side_from = hulls_n - int(round(share * hulls_n))  # clean nodes from here on go to the side process
+    rounds.shares.append(round(share, 3))
 
     # Tubes between the two rings each strut shows outside its hubs.
     start = np.where(clean[struts[:, 0], None], end_ring[:, 0], cut_ring)
@@ -242,18 +272,13 @@ def _assemble(
     mesh.faces.append(np.stack([S1, E1, E], axis=2).reshape(-1, 3))
 
     # Clean nodes: hull of sphere points and rings, caps removed.
-    inc_s = np.concatenate([np.arange(m), np.arange(m)])
-    inc_e = np.concatenate([np.zeros(m, np.int64), np.ones(m, np.int64)])
-    inc_v = np.concatenate([struts[:, 0], struts[:, 1]])
-    keep = clean[inc_v]
-    inc_s, inc_e, inc_v = inc_s[keep], inc_e[keep], inc_v[keep]
-    order = np.argsort(inc_v, kind="stable")
-    inc_s, inc_e, inc_v = inc_s[order], inc_e[order], inc_v[order]
-    bounds = np.flatnonzero(np.r_[True, inc_v[1:] != inc_v[:-1], True]) if len(inc_v) else np.zeros(1, np.int64)
     failed: list[int] = []
     blocks = []  # per block of nodes: what stays here to place the hull, and the hull's triangles (or their task)
     pending: list = []
-    for b0, b1 in zip(bounds[:-1], bounds[1:]):
+    aside: list = []
+    again: list = []
+    todo = np.cumsum(~known) - 1  # each new hull's place among the new ones
+    for i, (b0, b1) in enumerate(zip(bounds[:-1], bounds[1:])):
         v = int(inc_v[b0])
         s_idx, e_idx = inc_s[b0:b1], inc_e[b0:b1]
         dirs = np.where((e_idx == 0)[:, None], u[s_idx], -u[s_idx])
@@ -261,23 +286,25 @@ def _assemble(
         near = (unit @ dirs.T > np.cos(alpha + 0.5 * gap)[None, :]).any(axis=1)
         samples = nodes[v] + Rs[v] * unit[~near]
         ring_idx = end_ring[s_idx, e_idx]  # (j, n)
+        if known[i]:
+            again.append((v, samples, ring_idx))
+            continue
         local = np.vstack([ring_xyz[ring_idx.ravel()], samples])
-        pending.append((v, samples, ring_idx, (local, len(s_idx), nodes[v])))
+        (aside if todo[i] >= side_from else pending).append((v, samples, ring_idx, (local, len(s_idx), nodes[v])))
         if len(pending) == _HULL_BLOCK:
             blocks.append(_start_hulls(workers, pending, n))
             pending = []
+    if aside:  # sent after the side's unions: placed after this process's own unions
+        task = side.submit(hull_faces, [item for *_, item in aside], n)
     if pending:
         blocks.append(_start_hulls(workers, pending, n))
-    for meta, hulls in blocks:
-        for (v, samples, ring_idx), tri in zip(meta, hulls(), strict=True):
-            if tri is None:
-                failed.append(v)  # qhull failed, a point fell inside the hull, or a ring cap was not one facet
-                continue
-            sample_idx = mesh.add_vertices(samples)
-            glob = np.r_[ring_idx.ravel(), sample_idx]
-            mesh.faces.append(glob[tri])
-
+    # Hulls of earlier rounds first, so that the vertices come in the same order whichever process built the new ones.
+    _place(mesh, again, [hulls[v] for v, *_ in again], hulls, failed)
+    for meta, hulls_of in blocks:
+        _place(mesh, meta, hulls_of(), hulls, failed)
     unions_done()  # kept for a retry, whose unchanged hubs are not united again
+    if aside:
+        _place(mesh, [(v, samples, ring_idx) for v, samples, ring_idx, _ in aside], task.result(), hulls, failed)
     if failed:
         raise _NodeFailed(failed)
     # Every other hub: a manifold union of its spheres and half-struts, joined at the cut rings.
@@ -285,6 +312,20 @@ def _assemble(
     hubs = _stitch_hubs(mesh, struts, layout, by_hub, cut_ring, cut_pts, rho_m, unions)
     stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": hubs, "first_union_face": first_union_face}
     return mesh.arrays() + (stats,)
+
+
+def _place(mesh: _Builder, meta: list, tris: list, hulls: dict, failed: list[int]) -> None:
+    """Add each clean node's hull to ``mesh``: ``meta`` holds (node, samples, ring indices), ``tris`` its triangles or None.
+
+    Every hull is kept in ``hulls`` for a retry; a node without one goes into ``failed``.
+    """
+    for (v, samples, ring_idx), tri in zip(meta, tris, strict=True):
+        hulls[v] = tri
+        if tri is None:
+            failed.append(v)  # qhull failed, a point fell inside the hull, or a ring cap was not one facet
+            continue
+        glob = np.r_[ring_idx.ravel(), mesh.add_vertices(samples)]
+        mesh.faces.append(glob[tri])
 
 
 _HULL_BLOCK = 2048  # clean nodes per block, and per task when there are workers enough (see _MIN_TASK_WORKERS)
@@ -449,13 +490,35 @@ _MIN_TASK_HUBS = 256  # fewer unions are computed here: they take about 30 ms ea
 _MIN_TASK_WORKERS = 3
 
 
-def _start_unions(workers, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n, trim=None):
-    """Send the unions of the hubs not in ``unions`` to ``workers`` (an engine, or None: here); a callable that stores them in ``unions`` when done."""
+def _start_unions(
+    workers, by_hub: dict, unions: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, n, trim=None, beside=None, other_seconds=0.0
+):
+    """Send the unions of the hubs not in ``unions`` to ``workers`` (an engine, or None: here), or a share to a side process.
+
+    ``beside`` is the engine whose side process (:meth:`~cqcell.engine.Engine.side`) may take a share of
+    the unions and of ``other_seconds`` of other work, when there is enough. Returns a callable that
+    stores the unions in ``unions`` when done, the share the side process takes, and that process (or None).
+    """
     missing = [(key, hub) for hub in by_hub.values() if (key := _hub_key(hub)) not in unions]
     specs = [_hub_spec(hub, nodes, struts, radii_ends, layout, circle, cut_pts, k, trim) for _, hub in missing]
     keys = [key for key, _ in missing]
-    if workers is None or len(specs) < _MIN_TASK_HUBS:
-        return lambda: unions.update(zip(keys, unite_hubs(specs, n), strict=True))
+    if workers is None:
+        pieces = np.cumsum([0] + [len(a) + len(b) for a, b in specs])  # (len(specs) + 1,): pieces before each spec, and all
+        seconds = _UNION_PIECE_SECONDS * int(pieces[-1]) + other_seconds
+        side = beside.side() if beside is not None and seconds >= _SIDE_MIN_SECONDS else None
+        share = side_share(seconds, side.age()) if side is not None else 0.0
+        # The side's unions are the last ones, a share of their pieces (merged hubs are far larger than the rest).
+        cut = min(int(np.searchsorted(pieces, (1.0 - share) * pieces[-1])), len(specs)) if share > 0 else len(specs)
+        task = side.submit(unite_hubs, specs[cut:], n) if cut < len(specs) else None
+
+        def here():
+            unions.update(zip(keys[:cut], unite_hubs(specs[:cut], n), strict=True))
+            if task is not None:
+                unions.update(zip(keys[cut:], task.result(), strict=True))
+
+        return here, share, side
+    if len(specs) < _MIN_TASK_HUBS:
+        return lambda: unions.update(zip(keys, unite_hubs(specs, n), strict=True)), 0.0, None
     # Chunks of neighbouring hubs (the graph's node order follows the cells), a few per worker.
     parts = min(len(specs) // 32, 4 * workers.nworkers())
     bounds = np.linspace(0, len(specs), parts + 1).astype(int)
@@ -468,7 +531,24 @@ def _start_unions(workers, by_hub: dict, unions: dict, nodes, struts, radii_ends
             batch.cancel()
             raise
 
-    return finish
+    return finish, 0.0, None
+
+
+#: Seconds per point of a clean node's hull (qhull and its bookkeeping: 2,970 nodes of 255 points took 2.5 s).
+_HULL_POINT_SECONDS = 3.3e-6
+#: Seconds per piece of a hub union (822 unions of 10,440 spheres and prisms took 10.2 s).
+_UNION_PIECE_SECONDS = 1.0e-3
+#: Below this much work the side process is not worth a message. Its answers come this late, and a process just
+#: started is ready after about this long: spawning it and importing this module took 1.0 s.
+_SIDE_MIN_SECONDS, _SIDE_LATENCY, _SIDE_START = 1.0, 0.2, 1.0
+
+
+def side_share(seconds: float, age: float) -> float:
+    """The share of ``seconds`` of divisible work for a side process started ``age`` seconds ago: half, less its latency, or none."""
+    if seconds < _SIDE_MIN_SECONDS:
+        return 0.0
+    late = _SIDE_LATENCY + max(0.0, _SIDE_START - age)
+    return max(0.0, 0.5 - late / (2 * seconds))
 
 
 def _stitch_hubs(mesh, struts, layout, by_hub: dict, cut_ring, cut_pts, rho_m, unions: dict) -> int:

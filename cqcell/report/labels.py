@@ -89,6 +89,7 @@ LABELS: dict[str, tuple[str, str | None]] = {
     "stl.method": ("how the mesh was built", None),
     "stl.clean_nodes": ("nodes meshed directly", None),
     "stl.union_hubs": ("nodes united with manifold3d", None),
+    "stl.side_share": ("share of hulls and unions built by the side process", None),
     "stl.struts_merged_into_hubs": ("struts merged into hubs", None),
     "stl.cavities_filled": ("enclosed voids filled", None),
     "stl.largest_cavity": ("largest void filled", "L"),
