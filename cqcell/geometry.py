@@ -38,6 +38,30 @@ def row_norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", a, a))
 
 
+def exact_rows(points: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Where each query point stands in ``points``, bit for bit (0.0 and -0.0 alike).
+
+    Parameters
+    ----------
+    points : (v, 3) float
+    queries : (..., 3) float
+
+    Returns
+    -------
+    (...) int
+        The row of ``points`` equal to each query, or -1 where none is, or more than one.
+    """
+    row = np.dtype((np.void, 3 * np.dtype(np.float64).itemsize))
+    key = np.ascontiguousarray(points, dtype=np.float64) + 0.0  # + 0.0 makes -0.0 into 0.0
+    q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3) + 0.0
+    key, q = key.view(row).ravel(), q.view(row).ravel()
+    order = np.argsort(key, kind="stable")
+    ordered = key[order]
+    lo, hi = np.searchsorted(ordered, q, "left"), np.searchsorted(ordered, q, "right")
+    found = np.where(hi - lo == 1, order[np.minimum(lo, max(len(order) - 1, 0))], -1) if len(order) else np.full(len(q), -1)
+    return found.reshape(np.shape(queries)[:-1])
+
+
 def cluster_points(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
     """Merge points closer than an absolute tolerance (transitively).
 

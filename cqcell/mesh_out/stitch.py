@@ -27,7 +27,7 @@ import manifold3d as m3
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from ..geometry import cross_rows, row_norms
+from ..geometry import cross_rows, exact_rows
 from ..truss.clear_cuts import cleared_layout
 from ..truss.hubs import HubLayout, clean_nodes, end_rings
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
@@ -309,7 +309,7 @@ def _assemble(
         raise _NodeFailed(failed)
     # Every other hub: a manifold union of its spheres and half-struts, joined at the cut rings.
     first_union_face = sum(len(f) for f in mesh.faces)
-    hubs = _stitch_hubs(mesh, struts, layout, by_hub, cut_ring, cut_pts, rho_m, unions)
+    hubs = _stitch_hubs(mesh, struts, by_hub, cut_ring, cut_pts, unions)
     stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": hubs, "first_union_face": first_union_face}
     return mesh.arrays() + (stats,)
 
@@ -551,7 +551,7 @@ def side_share(seconds: float, age: float) -> float:
     return max(0.0, 0.5 - late / (2 * seconds))
 
 
-def _stitch_hubs(mesh, struts, layout, by_hub: dict, cut_ring, cut_pts, rho_m, unions: dict) -> int:
+def _stitch_hubs(mesh, struts, by_hub: dict, cut_ring, cut_pts, unions: dict) -> int:
     """Add every hub's union to ``mesh``, its cut rings shared by index with the tubes; returns how many."""
     failed: list[int] = []
     for hub in by_hub.values():
@@ -560,14 +560,11 @@ def _stitch_hubs(mesh, struts, layout, by_hub: dict, cut_ring, cut_pts, rho_m, u
         glob = np.full(len(V), -1, dtype=np.int64)
         ring_label = np.full(len(V), -1, dtype=np.int64)
         before = len(failed)
-        for s in rings:
-            # The union keeps the cut ring's vertices bit for bit: find them among those on its circle.
-            near = np.flatnonzero(row_norms(V - layout.M[s]) <= rho_m[s] * (1 + 1e-9))
-            hit = np.all(V[near, None, :] == cut_pts[s][None], axis=2)  # (c, n)
-            if not (hit.sum(axis=0) == 1).all():
+        found = exact_rows(V, cut_pts[rings]) if rings else np.zeros((0, cut_pts.shape[1]), np.int64)  # (r, n)
+        for s, i in zip(rings, found, strict=True):
+            if (i < 0).any():
                 failed.append(s)  # a cut ring vertex moved in the union
                 continue
-            i = near[np.argmax(hit, axis=0)]
             glob[i] = cut_ring[s]
             ring_label[i] = s
         lab = ring_label[T]
