@@ -35,9 +35,9 @@ from .surface.repair import RepairReport
 from .surface.sampling import Samples, estimate_sample_count, sample
 from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
-from .truss.graph import LatticeGraph, build_graph, check_graph
+from .truss.graph import LatticeGraph, build_graph, check_graph, struts_within
 from .truss.hubs import pieces as lattice_pieces
-from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter, strut_distances
+from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -268,6 +268,19 @@ def _graph(res: Result, template: Template) -> LatticeGraph:
     return without_skin_struts(g, res.skins) if res.skins is not None and res.skins.any else g
 
 
+def _closest_struts(g: LatticeGraph, reach: float, widest: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~cqcell.truss.graph.struts_within` ``reach``, doubled up to ``widest`` until some pair comes that close.
+
+    The search costs about the cube of its reach; a lattice whose crowded cells were left out has no pair
+    within the largest diameter tried, and its clearance is found at the next step or two.
+    """
+    while True:
+        found = struts_within(g.nodes, g.struts, reach)
+        if len(found[1]) or reach >= widest:
+            return found
+        reach = min(2 * reach, widest)
+
+
 def graph_stage(res: Result, strut_diameter: float | None = None, grading: str | Callable | None = None, swept: bool = False) -> None:
     """Lattice graph, strut diameters (constant, graded or for a target density) and its checks.
 
@@ -281,14 +294,17 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     grading = grading if grading is not None else cfg.strut_grading
     given = strut_diameter if strut_diameter is not None else cfg.strut_diameter
     left_out = 0
-    distances = strut_distances(g.nodes, g.struts)
+    # The checks read pairs closer than the largest diameter they try, and the closest pair (the clearance):
+    # only where no pair is that close is the search widened to a cell size.
+    reach = max(float(default_candidates(cfg.cell_size).max()), given or 0.0)
+    distances = _closest_struts(g, reach, cfg.cell_size)
     if grading is None and cfg.target_density is None:
         # A few distorted cells must not set the diameter of the whole lattice: leave them out.
         wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
         kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances)
         if len(elements):
             g = _without_cells(res, template, elements, kept)
-            distances = strut_distances(g.nodes, g.struts)
+            distances = _closest_struts(g, reach, cfg.cell_size)
             left_out = len(elements)
     report.setdefault("estimates", {})["struts"] = int(len(g.struts))
     vol_cells = cell_volume(res.cells)

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cqcell.cells import build_cells
-from cqcell.geometry import corner_jacobians
+from cqcell.geometry import corner_jacobians, exact_rows, segment_segment_distance
 from cqcell.mesh.build import build_surface_mesh
 from cqcell.mesh.quality import mesh_area
 from cqcell.mesh_out.stl import check_mesh, lattice_mesh
@@ -17,7 +17,7 @@ from cqcell.surface.distance import closest_points
 from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 from cqcell.truss.diameter import assign_radii
-from cqcell.truss.graph import build_graph, check_graph
+from cqcell.truss.graph import build_graph, check_graph, struts_within
 from cqcell.truss.hubs import hub_layout
 from cqcell.truss.templates import get_template
 
@@ -74,3 +74,30 @@ def test_random_bend_angles(bend):
 def test_small_lattice_stl_is_watertight(a):
     tris = grid_tris(4, 4, size=0.5, z=lambda x, y: a * np.sin(x) * np.sin(y))
     _check_pipeline(tris, L=0.5, D=0.4, crit=0.8, with_stl=True)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.01, 0.6))
+def test_struts_within_finds_the_pairs_that_every_pair_checked_finds(seed, reach):
+    # Short struts with a few very long ones among them, as distorted cells give; some share nodes.
+    rng = np.random.default_rng(seed)
+    nodes = rng.uniform(0, 2, (120, 3))
+    struts = rng.integers(0, 120, (150, 2))
+    struts = struts[struts[:, 0] != struts[:, 1]]
+    near = rng.integers(0, 120, (100, 1))
+    struts = np.vstack([struts, np.hstack([near, (near + 1) % 120])])
+    pairs, d = struts_within(nodes, struts, reach)
+    i, j = np.triu_indices(len(struts), 1)
+    a, b = struts[i], struts[j]
+    share = (a[:, :1] == b).any(axis=1) | (a[:, 1:] == b).any(axis=1)
+    every = segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
+    want = ~share & (every <= reach)
+    assert {tuple(p) for p in pairs.tolist()} == {(int(x), int(y)) for x, y in zip(i[want], j[want], strict=True)}
+    assert np.allclose(np.sort(d), np.sort(every[want]))
+
+
+def test_exact_rows_finds_each_point_once_bit_for_bit():
+    pts = np.array([[0.0, 1.0, 2.0], [0.1, 0.2, 0.3], [0.1, 0.2, 0.3], [-0.0, 5.0, 1e-300], [1.0, 1.0, 1.0]])
+    q = np.array([[[0.0, 1.0, 2.0], [0.0, 5.0, 1e-300]], [[0.1, 0.2, 0.3], [1.0, 1.0, np.nextafter(1.0, 2.0)]]])
+    assert exact_rows(pts, q).tolist() == [[0, 3], [-1, -1]]  # -0.0 is 0.0; a repeated point is not one place; one ulp is another point
+    assert exact_rows(np.zeros((0, 3)), q).tolist() == [[-1, -1], [-1, -1]]

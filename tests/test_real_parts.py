@@ -254,7 +254,8 @@ def test_stitched_mesh_merges_hubs_on_a_thinned_part_and_admesh_fixes_nothing(tm
 def test_a_few_crowded_cells_are_left_out_instead_of_shrinking_every_strut(caplog):
     """Fandisk at 1/20 of its diagonal: squeezed cells near its sharp edges bring struts within 1e-5 L."""
     from cqcell.pipeline import graph_stage
-    from cqcell.truss.spacing import CROWDED_SHARE, clearance, strut_distances
+    from cqcell.truss.graph import struts_within
+    from cqcell.truss.spacing import CROWDED_SHARE, clearance
 
     L = 0.123
     cfg = Config(cell_size=L, offset=L / 2)
@@ -269,6 +270,6 @@ def test_a_few_crowded_cells_are_left_out_instead_of_shrinking_every_strut(caplo
     d = lat["strut_diameter"]["nominal"]
     assert d >= 0.05 * L  # not the 4e-5 L that one crowded pair would have set
     g = res.graph
-    _, dist = strut_distances(g.nodes, g.struts)
-    assert dist.min() > d and clearance(g.nodes, g.struts)[0] == pytest.approx(dist.min())
+    within = struts_within(g.nodes, g.struts, L)
+    assert within[1].min() > d and clearance(g.nodes, g.struts, within)[0] == pytest.approx(within[1].min())
     assert any("whose struts would come within" in r.getMessage() for r in caplog.records)

@@ -260,22 +260,53 @@ def check_graph(g: LatticeGraph, radius: np.ndarray | None = None) -> GraphRepor
     )
 
 
-def strut_pairs_near(nodes: np.ndarray, struts: np.ndarray, reach: float) -> np.ndarray:
-    """(k, 2) int: pairs of struts sharing no node whose midpoints lie within ``reach``."""
-    mid = 0.5 * (nodes[struts[:, 0]] + nodes[struts[:, 1]])
-    pairs = cKDTree(mid).query_pairs(reach, output_type="ndarray")
+def struts_within(nodes: np.ndarray, struts: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair of struts that share no node and come within ``reach`` of each other, and how close.
+
+    Struts are cut into pieces no longer than the median strut, so that the
+    search radius around a piece's midpoint is that length plus ``reach``,
+    not the longest strut's: a few long struts in distorted cells had made it
+    16 million candidate pairs on a thin-walled part instead of one million.
+
+    Parameters
+    ----------
+    nodes : (n, 3) float
+    struts : (m, 2) int
+    reach : float
+
+    Returns
+    -------
+    pairs : (k, 2) int
+        Strut indices, the smaller first.
+    distance : (k,) float
+        Shortest distance between the two axes, at most ``reach``.
+    """
+    empty = np.zeros((0, 2), np.int64), np.zeros(0)
+    if len(struts) < 2:
+        return empty
+    p, q = nodes[struts[:, 0]], nodes[struts[:, 1]]
+    lengths = np.linalg.norm(q - p, axis=1)
+    piece = max(float(np.median(lengths)), 1e-12)
+    count = np.maximum(np.ceil(lengths / piece).astype(np.int64), 1)
+    owner = np.repeat(np.arange(len(struts)), count)
+    first = np.cumsum(count) - count
+    t = (np.arange(len(owner)) - first[owner] + 0.5) / count[owner]  # each piece's midpoint along its strut
+    mid = p[owner] + t[:, None] * (q - p)[owner]
+    pairs = cKDTree(mid).query_pairs(piece + reach, output_type="ndarray")
     if len(pairs) == 0:
-        return pairs.reshape(0, 2)
+        return empty
+    pairs = np.sort(owner[pairs], axis=1)
+    key = np.unique(pairs[:, 0] * len(struts) + pairs[:, 1])  # one row per strut pair (np.unique on rows is 3x slower)
+    pairs = np.column_stack([key // len(struts), key % len(struts)])
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
-    share = (a[:, :1] == b).any(axis=1) | (a[:, 1:] == b).any(axis=1)
-    return pairs[~share]
+    pairs = pairs[~((a[:, :1] == b).any(axis=1) | (a[:, 1:] == b).any(axis=1))]
+    a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
+    d = segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
+    near = d <= reach
+    return pairs[near], d[near]
 
 
 def _crossings(nodes: np.ndarray, struts: np.ndarray, radii: np.ndarray) -> int:
-    lengths = np.linalg.norm(nodes[struts[:, 0]] - nodes[struts[:, 1]], axis=1)
-    pairs = strut_pairs_near(nodes, struts, float(lengths.max() + 2 * radii.max()))
-    if len(pairs) == 0:
-        return 0
-    a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
-    d = segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
+    pairs, d = struts_within(nodes, struts, 2 * float(radii.max()))
     return int(np.count_nonzero(d < radii[pairs[:, 0]] + radii[pairs[:, 1]]))

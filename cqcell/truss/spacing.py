@@ -14,8 +14,7 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import segment_segment_distance
-from .graph import LatticeGraph, strut_pairs_near
+from .graph import LatticeGraph
 
 log = logging.getLogger(__name__)
 
@@ -29,32 +28,10 @@ CROWDED_SHARE = 0.10
 """Largest share of the surface elements left out to keep a diameter; beyond it the diameter shrinks."""
 
 
-def strut_distances(nodes: np.ndarray, struts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distances between nearby struts that share no node.
-
-    Parameters
-    ----------
-    nodes : (n, 3) float
-    struts : (m, 2) int
-
-    Returns
-    -------
-    pairs : (k, 2) int
-        Strut indices of each pair.
-    distance : (k,) float
-    """
-    lengths = np.linalg.norm(nodes[struts[:, 0]] - nodes[struts[:, 1]], axis=1)
-    pairs = strut_pairs_near(nodes, struts, float(lengths.max()) if len(lengths) else 0.0)
-    if len(pairs) == 0:
-        return pairs, np.zeros(0)
-    a, b = struts[pairs[:, 0]], struts[pairs[:, 1]]
-    return pairs, segment_segment_distance(nodes[a[:, 0]], nodes[a[:, 1]], nodes[b[:, 0]], nodes[b[:, 1]])
-
-
-def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple | None = None) -> tuple[float, np.ndarray]:
+def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple[np.ndarray, np.ndarray]) -> tuple[float, np.ndarray]:
     """Smallest distance between two struts that share no node: the largest diameter that keeps them apart.
 
-    ``distances`` is :func:`strut_distances` of the same struts, when the caller has it.
+    ``distances`` is :func:`~cqcell.truss.graph.struts_within` of the same struts.
 
     Returns
     -------
@@ -63,7 +40,7 @@ def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple | None = N
     where : (3,) float
         Midpoint of the closest pair's first strut.
     """
-    pairs, d = distances if distances is not None else strut_distances(nodes, struts)
+    pairs, d = distances
     if len(d) == 0:
         return float("inf"), nodes.mean(axis=0)
     k = int(np.argmin(d))
@@ -71,7 +48,7 @@ def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple | None = N
     return float(d[k]), 0.5 * (nodes[a[0]] + nodes[a[1]])
 
 
-def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple | None = None) -> tuple[float, np.ndarray]:
+def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple[np.ndarray, np.ndarray]) -> tuple[float, np.ndarray]:
     """The largest of ``diameters`` that leaving out a few cells allows, and those cells.
 
     Parameters
@@ -82,8 +59,8 @@ def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, dista
     diameters : (k,) float
         Candidate strut diameters, largest first; struts closer than one of
         them to a strut they share no node with are crowded at it.
-    distances : tuple or None
-        :func:`strut_distances` of ``g``, when the caller has it.
+    distances : tuple
+        :func:`~cqcell.truss.graph.struts_within` of ``g``, reaching at least the largest diameter.
 
     Returns
     -------
@@ -93,7 +70,7 @@ def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, dista
     elements : (e,) int
         The surface elements whose cells hold a crowded strut.
     """
-    pairs, dist = distances if distances is not None else strut_distances(g.nodes, g.struts)
+    pairs, dist = distances
     for d in diameters:
         elements = g.elements_of(np.unique(pairs[dist < d]))
         if len(elements) <= CROWDED_SHARE * n_elements:
