@@ -37,7 +37,7 @@ from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
 from .truss.graph import LatticeGraph, build_graph, check_graph, struts_within
 from .truss.hubs import pieces as lattice_pieces
-from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter
+from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter, too_fine_advice
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -334,6 +334,8 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
             f"a strut diameter of {dmax:.4g} fuses neighbouring struts into a blob (the closest struts that share no "
             f"node are {spacing:.4g} apart, near {at}); {advice}"
         )
+    if (fine := too_fine_advice(2.0 * float(g.radii_ends.min()), cfg.units.value)) is not None:
+        log.warning(fine)
     moved = 0
     if res.skins is not None and res.skins.any:
         from .sandwich import embed

@@ -159,3 +159,13 @@ def test_half_cylinder_graph_under_two_seconds(thesis):
     assert time.perf_counter() - t0 < 2.0
     assert rep.components == 1 and rep.dangling_inside == 0 and rep.crossing_pairs == 0
     assert rep.shortest_strut > 0.0102
+
+
+def test_struts_too_fine_to_print_are_warned_with_a_fix_that_would_work():
+    from cqcell.truss.spacing import too_fine_advice
+
+    assert too_fine_advice(0.3, "mm") is None and too_fine_advice(0.01, "inch") is None  # 0.254 mm
+    metres = too_fine_advice(0.003, "mm")  # a 0.06 m part read as millimetres
+    assert "0.003 mm" in metres and "scale it" in metres and "--units inch" in metres  # 0.0762 mm in inches: printable
+    assert "--units inch" not in too_fine_advice(0.0005, "mm")  # 0.0127 mm even in inches
+    assert "--units inch" not in too_fine_advice(0.001, "inch")  # the flag already given is not suggested

@@ -26,6 +26,9 @@ GAP = 0.9
 """Diameter as a fraction of the clearance: neighbouring struts keep a tenth of it free."""
 CROWDED_SHARE = 0.10
 """Largest share of the surface elements left out to keep a diameter; beyond it the diameter shrinks."""
+FINEST_PRINT_MM = 0.05
+"""Strut diameter in millimetres under which no printer makes a strut (LPBF and SLA print struts of 0.1-0.3 mm)."""
+MM_PER = {"mm": 1.0, "inch": 25.4}
 
 
 def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple[np.ndarray, np.ndarray]) -> tuple[float, np.ndarray]:
@@ -113,3 +116,21 @@ def default_diameter(cell_size: float, spacing: float, at: str) -> float:
         at,
     )
     return d
+
+
+def too_fine_advice(diameter: float, units: str) -> str | None:
+    """A warning when struts of ``diameter`` (model units, written as ``units``) are too fine to print, else None.
+
+    A mesh file carries no units: a model in metres or inches read as
+    millimetres gives a lattice a printer leaves out ("print is empty").
+    """
+    mm = diameter * MM_PER[units]
+    if mm >= FINEST_PRINT_MM:
+        return None
+    fixes = ["if the model is not in millimetres, scale it to millimetres before the run"]
+    if units != "inch" and diameter * MM_PER["inch"] >= FINEST_PRINT_MM:
+        fixes.append("give --units inch if it is in inches")
+    return (
+        f"the struts are {mm:.3g} mm thick in the written files (units {units}), finer than a printer makes "
+        f"(about 0.1 mm); {', or '.join(fixes)}"
+    )
