@@ -51,7 +51,9 @@ def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple[np.ndarray
     return float(d[k]), 0.5 * (nodes[a[0]] + nodes[a[1]])
 
 
-def crowded_cells(g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple[np.ndarray, np.ndarray]) -> tuple[float, np.ndarray]:
+def crowded_cells(
+    g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple[np.ndarray, np.ndarray]
+) -> tuple[float, np.ndarray]:
     """The largest of ``diameters`` that leaving out a few cells allows, and those cells.
 
     Parameters
