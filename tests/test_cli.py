@@ -356,7 +356,8 @@ def _interrupt_cleanly(proc: subprocess.Popen, out: Path, spawned: list[int], gr
         proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    said = [line for line in err.strip().splitlines() if not line.startswith("warning:")]  # warnings of the run before it
+    assert "Traceback" not in err and len(said) == 1, err
     assert not out.exists() or not any(out.iterdir())
     time.sleep(1)
     assert not [p for p in spawned if os.path.exists(f"/proc/{p}")]
