@@ -325,6 +325,12 @@ def test_voids_the_lattice_encloses_are_filled_in_the_stl_and_the_step():
     assert voids == 0 and check_mesh(kept).cavities == 1
     _, _, voids = without_cavity_shells(hollow, max_volume=2.5)
     assert voids == 1
+    # Two voids: both go, and the larger one's extent is reported.
+    tall = trimesh.creation.box((0.5, 0.5, 3.0))
+    tall.apply_translation([1.2, 1.2, 0.0])
+    tall.invert()
+    filled, largest, voids = without_cavity_shells(trimesh.util.concatenate([outer, inner, tall]))
+    assert voids == 2 and largest == pytest.approx(3.0) and check_mesh(filled).volume == pytest.approx(64.0)
     # Two bodies, one hollow: only the void goes.
     other = trimesh.creation.box((1.0, 1.0, 1.0))
     other.apply_translation([10.0, 0, 0])

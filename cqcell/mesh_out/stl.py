@@ -213,18 +213,24 @@ def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> 
     shell, signed = _shells(v, f)
     enclosed = np.bincount(shell, weights=signed, minlength=len(v))
     inward = (enclosed < 0) & (-enclosed < max_volume)
-    largest = 0.0
-    dropped = np.unique(shell[inward[shell]]).tolist()
-    for s in dropped:
-        pts = v[np.unique(f[shell == s])]
-        largest = max(largest, float(np.ptp(pts, axis=0).max()))
-    return _without_shells(v, f, shell, inward), largest, len(dropped)
+    sel = np.flatnonzero(inward[shell])
+    if not len(sel):
+        return _without_shells(v, f, shell, inward), 0.0, 0
+    # Each dropped shell's extent from its faces' corner boxes, in one pass (a pass over all faces per shell took seconds).
+    corners = v[f[sel]]  # (k, 3, 3)
+    order = np.argsort(shell[sel], kind="stable")
+    by_shell = shell[sel][order]
+    starts = np.flatnonzero(np.r_[True, by_shell[1:] != by_shell[:-1]])
+    extent = np.maximum.reduceat(corners.max(axis=1)[order], starts) - np.minimum.reduceat(corners.min(axis=1)[order], starts)
+    return _without_shells(v, f, shell, inward), float(extent.max()), len(starts)
 
 
 def _without_shells(v: np.ndarray, f: np.ndarray, shell: np.ndarray, drop: np.ndarray) -> trimesh.Trimesh:
     """The mesh of the faces (f, 3) whose shell (``shell``, (f,) int, from :func:`_shells`) is not in ``drop`` (bool, by shell), without unused vertices."""
     keep = f[~drop[shell]]
-    used = np.unique(keep)
+    mark = np.zeros(len(v), dtype=bool)
+    mark[keep.ravel()] = True
+    used = np.flatnonzero(mark)  # as np.unique(keep) gives them, without sorting every corner
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return trimesh.Trimesh(v[used], remap[keep], process=False)
