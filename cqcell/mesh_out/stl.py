@@ -334,14 +334,12 @@ def collapse_short_edges(
         fc = f[cand]
         corner = [gather(v, fc[:, j]) for j in range(3)]
         side = np.sqrt(np.stack([np.einsum("ij,ij->i", d, d) for d in (corner[(j + 1) % 3] - corner[j] for j in range(3))], axis=1))
-        fi, k = np.nonzero(side < tol)
-        if len(fi) == 0:
+        local, k = np.nonzero(side < tol)
+        if len(local) == 0:
             break
-        side_full = np.zeros((len(f), 3))
-        side_full[cand] = side
-        side, fi = side_full, cand[fi]
+        fi = cand[local]
         e, first = np.unique(np.sort(np.stack([f[fi, k], f[fi, (k + 1) % 3]], 1), axis=1), axis=0, return_index=True)
-        length = side[fi, k][first]
+        length = side[local, k][first]  # read where it was computed: no side array over every face
         short = e
         vf: dict[int, set[int]] = {}
         touched = set(short.ravel().tolist())
