@@ -263,6 +263,7 @@ def interval_counts(
     fixed: list[tuple[list[int], int]] = (),
     areas: dict[int, float] | None = None,
     extra: tuple[list, np.ndarray] = ((), np.zeros(0)),
+    even: list[list[int]] = (),
 ) -> np.ndarray:
     """(c,) int: segments per boundary line that make every patch's opposite sides agree.
 
@@ -280,6 +281,10 @@ def interval_counts(
         after them, and those curves' lengths: the spokes of the n-gons
         (:func:`~cqcell.mesh.ngon_patches.ngon_constraints`). They are
         counted too; only the lines' counts are returned.
+    even : list of list of int
+        Boundary lines whose counts must sum to an even number: the
+        tapering patches' two tapering sides
+        (:func:`~cqcell.mesh.taper_patches.taper_constraints`).
     """
     equal, spans = [], []
     for ps in patches:
@@ -292,7 +297,7 @@ def interval_counts(
     more, lengths = extra
     equal.extend(more)
     spans.extend([None] * len(more))
-    layout = Layout(np.r_[nodes.chain_lengths, lengths], equal, fixed=list(fixed), spans=spans)
+    layout = Layout(np.r_[nodes.chain_lengths, lengths], equal, even=[list(e) for e in even], fixed=list(fixed), spans=spans)
     counts = assign_intervals(layout, cell_size, np.r_[nodes.fewest_pieces, np.ones(len(lengths), np.int64)])
     return counts[: len(nodes.chain_lengths)]
 
