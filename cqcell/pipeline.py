@@ -25,7 +25,7 @@ from .config import Config, NodeMode
 from .engine import Engine
 from .errors import CadError, InputError, ResourceError
 from .inputs import Prepared, prepare
-from .mesh.build import SurfaceMesh, build_surface_mesh, without_elements
+from .mesh.build import CellCheck, SurfaceMesh, build_surface_mesh, without_elements
 from .mesh_out import files
 from .offset.layers import OffsetLayers, offset_layers
 from .offset.thinning import MIN_SCALE
@@ -37,7 +37,7 @@ from .surface.topology import Surface
 from .truss.diameter import assign_radii, cell_volume, diameter_for_density, strut_volume
 from .truss.graph import LatticeGraph, build_graph, check_graph, struts_within
 from .truss.hubs import pieces as lattice_pieces
-from .truss.spacing import clearance, crowded_cells, default_candidates, default_diameter, too_fine_advice
+from .truss.spacing import GAP, NOMINAL, clearance, crowded_cells, default_candidates, default_diameter, too_fine_advice
 from .truss.templates import Template, get_template
 
 log = logging.getLogger(__name__)
@@ -186,6 +186,27 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
     with _timed(report, "sample"):
         samples = sample(surface, increment)
     report["samples"] = {"increment": increment, "count": len(samples)}
+    from .sandwich import skin_plan
+
+    skins = skin_plan(cfg, all(b.closed for b in prepared.bodies))
+    tried: dict[int, tuple[SurfaceMesh, OffsetLayers]] = {}
+
+    def cells(candidate: SurfaceMesh) -> CellCheck:
+        """What the layer does to a candidate mesh's cells; its offsets are kept for the one chosen."""
+        off = offset_layers(
+            surface,
+            samples,
+            candidate.points,
+            candidate.kind,
+            candidate.ref,
+            [candidate.quads, candidate.tris],
+            cfg.offset,
+            cfg.layers,
+            cfg.offset_method,
+        )
+        tried[id(candidate)] = (candidate, off)
+        return cell_check(cfg, candidate, off, skins)
+
     with _timed(report, "mesh"):
         mesh = build_surface_mesh(
             surface,
@@ -196,20 +217,25 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
             cfg.snap_to_samples,
             boundary_matching=cfg.boundary_matching,
             mesher=cfg.mesher,
+            cells=cells,
         )
     with _timed(report, "offset"):
-        offsets = offset_layers(
-            surface,
-            samples,
-            mesh.points,
-            mesh.kind,
-            mesh.ref,
-            [mesh.quads, mesh.tris],
-            cfg.offset,
-            cfg.layers,
-            cfg.offset_method,
-            cfg.strict_offset,
-        )
+        kept = tried.get(id(mesh))
+        if kept is not None and kept[0] is mesh and not cfg.strict_offset:
+            offsets = kept[1]  # the choice between meshes offset it already
+        else:
+            offsets = offset_layers(
+                surface,
+                samples,
+                mesh.points,
+                mesh.kind,
+                mesh.ref,
+                [mesh.quads, mesh.tris],
+                cfg.offset,
+                cfg.layers,
+                cfg.offset_method,
+                cfg.strict_offset,
+            )
     report["mesh"] = mesh_statistics(surface, mesh, cfg.cell_size, samples.points)
     if len(offsets.bad_elements) == mesh.n_elements:
         thickest = min(float(np.median(offsets.scale)), 0.5) * cfg.offset
@@ -227,9 +253,6 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
             100 * MIN_SCALE,
         )
         mesh = without_elements(mesh, offsets.bad_elements)
-    from .sandwich import skin_plan
-
-    skins = skin_plan(cfg, all(b.closed for b in prepared.bodies))
     with _timed(report, "cells"):
         cells = _cells(mesh, offsets, skins, cfg.offset)
     report["offset"] = offset_statistics(surface, mesh.points, offsets.layers, cfg.offset)
@@ -245,6 +268,35 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
     return Result(
         cfg, surface, repairs, samples, mesh, offsets, cells, report=report, prepared=prepared, skins=skins, surface_faces=surface_faces
     )
+
+
+def cell_check(cfg: Config, mesh: SurfaceMesh, offsets: OffsetLayers, skins: SkinPlan) -> CellCheck:
+    """What a candidate mesh's layer and lattice would leave out, and how thick its default struts could be.
+
+    The cells whose offsets fold are left out, as the mesh stage does; the
+    lattice of the rest is built and its crowded cells found as the graph
+    stage finds them (:func:`~cqcell.truss.spacing.crowded_cells`), at the
+    given diameter or at the default's candidates.
+    """
+    kept_mesh = without_elements(mesh, offsets.bad_elements) if len(offsets.bad_elements) else mesh
+    if kept_mesh.n_elements == 0:
+        return CellCheck(mesh.n_elements, 0.0)
+    template = get_template(cfg.cell, cfg.templates)
+    cells = _cells(kept_mesh, offsets, skins, cfg.offset)
+    g = build_graph(cells, template, kept_mesh.quads, kept_mesh.tris, cfg.layers, cfg.cell_size)
+    if skins.any:
+        from .sandwich import without_skin_struts
+
+        g = without_skin_struts(g, skins)
+    given = cfg.strut_diameter
+    wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
+    reach = max(float(default_candidates(cfg.cell_size).max()), given or 0.0)
+    kept, crowded = crowded_cells(g, kept_mesh.n_elements, wanted, _closest_struts(g, reach, cfg.cell_size))
+    left_out = len(offsets.bad_elements) + len(crowded)
+    if not np.isfinite(kept):
+        return CellCheck(left_out, 0.0)  # too crowded at every diameter tried: the run would stop
+    strut = 1.0 if given is not None else min(1.0, GAP * kept / (NOMINAL * cfg.cell_size))
+    return CellCheck(left_out, strut)
 
 
 def _element_faces(mesh) -> np.ndarray:

@@ -273,3 +273,45 @@ def test_a_few_crowded_cells_are_left_out_instead_of_shrinking_every_strut(caplo
     within = struts_within(g.nodes, g.struts, L)
     assert within[1].min() > d and clearance(g.nodes, g.struts, within)[0] == pytest.approx(within[1].min())
     assert any("whose struts would come within" in r.getMessage() for r in caplog.records)
+
+
+def test_the_mesh_chosen_sees_the_cells_its_layer_would_leave_out(tmp_path):
+    """The filleted L-bracket at the real-parts settings: the best-scoring mesh folds 6 cells at its leg ends.
+
+    The mesh stage weighs the cells, so it takes a mesh whose layer keeps every cell at full thickness.
+    """
+    bracket = cq.Workplane("XZ").polyline([(0, 0), (50, 0), (50, 5), (5, 5), (5, 40), (0, 40)]).close().extrude(30)
+    bracket = bracket.edges("|Y").fillet(2).faces("<Z").workplane().pushPoints([(30, 15)]).hole(6)
+    step = tmp_path / "bracket.step"
+    cq.exporters.export(bracket, str(step))
+    cfg = Config(cell_size=3.54, offset=1.77)
+    res = mesh_stage(prepare(step, cfg), cfg, {})
+    th = res.report["offset"]["thinning"]
+    assert th["elements_left_out"] == 0 and th["thinned_elements"] == 0
+    assert res.report["cells"]["non_positive_jacobians"] == 0
+
+
+def test_best_mesh_weighs_left_out_and_thin_cells_and_checks_only_candidates_that_can_win():
+    from cqcell.config import Mesher
+    from cqcell.mesh.build import CellCheck, best_mesh, build_surface_mesh, mesh_score
+    from cqcell.shapes import half_cylinder
+    from cqcell.surface.load import surface_from_triangles
+
+    s, _ = surface_from_triangles(half_cylinder())
+    patches, grid = (build_surface_mesh(s, None, 0.085, 0.87, mesher=m) for m in (Mesher.PATCHES, Mesher.GRID))
+    assert mesh_score(patches, 0.085) < mesh_score(grid, 0.085)
+    asked = []
+
+    def cells(bad_for):
+        def check(mesh):
+            asked.append(mesh)
+            return CellCheck(mesh.n_elements // 10 if mesh is bad_for else 0, 1.0)
+
+        return check
+
+    assert best_mesh([grid, patches], 0.085) is patches
+    assert best_mesh([grid, patches], 0.085, cells(grid)) is patches and asked == [patches]  # the grid cannot win: not checked
+    asked.clear()
+    assert best_mesh([grid, patches], 0.085, cells(patches)) is grid and asked == [patches, grid]
+    thin = lambda mesh: CellCheck(0, 0.5 if mesh is patches else 1.0)  # noqa: E731  (half the nominal strut)
+    assert best_mesh([grid, patches], 0.085, thin) is grid

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,6 +90,7 @@ def build_surface_mesh(
     merge_pairs: bool = True,
     boundary_matching: BoundaryMatching = BoundaryMatching.SHARED,
     mesher: Mesher = Mesher.AUTO,
+    cells: Callable[[SurfaceMesh], CellCheck] | None = None,
 ) -> SurfaceMesh:
     """Mesh a surface with mostly square quads of side ``cell_size``.
 
@@ -118,6 +120,11 @@ def build_surface_mesh(
         (:mod:`cqcell.mesh.principal`), each relaxed on the surface; the
         better of the two. ``auto``: those and the grid meshes, keeping the
         best (:func:`mesh_score`).
+    cells : callable or None
+        What the layer does to a mesh's cells (:class:`CellCheck`): the
+        choice between meshes then weighs the cells left out and the
+        thinnest ones kept too (:func:`best_mesh`), as the mesh score alone
+        does not see the cells.
 
     Returns
     -------
@@ -156,7 +163,62 @@ def build_surface_mesh(
         candidates.append(matched)
         if any(p.spacing is not None and np.any(p.spacing != L) for p in matched.patches):
             candidates.append(_shared_mesh(surface, samples, parts, nodes, L, flattening, snap_to_samples, merge_pairs, False))
-    return min(candidates, key=lambda mesh: mesh_score(mesh, L))
+    return best_mesh(candidates, L, cells)
+
+
+@dataclass(frozen=True)
+class CellCheck:
+    """What the layer and its lattice make of one candidate mesh's cells.
+
+    Attributes
+    ----------
+    left_out : int
+        Elements whose cells are left out: offsets that fold even thinned,
+        and cells whose struts crowd a neighbouring cell's.
+    strut : float
+        The default strut diameter the lattice allows, as a fraction of its
+        nominal 12 % of the cell size (1 when the diameter is given); 0 when
+        no diameter fits.
+    """
+
+    left_out: int
+    strut: float
+
+
+LEFT_OUT_WEIGHT = 2.0
+"""Score per per cent of elements whose cells are left out, against 1/2 per per cent of triangles: a left-out cell is a hole in the lattice."""
+STRUT_WEIGHT = 1.0
+"""Score per per cent of the nominal default strut diameter that a mesh's lattice loses.
+
+The mesh score alone does not see it: on the filleted plate with holes
+(real-parts settings) the mesh that left out fewest cells kept cells thinned
+to 35 % of the layer, whose short struts took the default diameter from
+0.411 to 0.196; on spot, a mesh with 50 % triangles took it from 0.0100 to
+0.0083.
+"""
+
+
+def best_mesh(candidates: list[SurfaceMesh], L: float, cells: Callable[[SurfaceMesh], CellCheck] | None = None) -> SurfaceMesh:
+    """The candidate with the lowest :func:`mesh_score` plus, with ``cells``, what its layer costs.
+
+    That cost is :data:`LEFT_OUT_WEIGHT` per per cent of its elements left
+    out and :data:`STRUT_WEIGHT` per per cent of the nominal strut diameter
+    its lattice loses. The checks (an offset and a lattice each) are taken in
+    order of the plain score, and only while a candidate could still win.
+    """
+    scores = [mesh_score(mesh, L) for mesh in candidates]
+    if cells is None or len(candidates) == 1:
+        return candidates[int(np.argmin(scores))]
+    best, best_total = None, np.inf
+    for k in np.argsort(scores, kind="stable").tolist():
+        if scores[k] >= best_total:
+            break
+        mesh = candidates[k]
+        check = cells(mesh)
+        total = scores[k] + 100.0 * (LEFT_OUT_WEIGHT * check.left_out / max(1, mesh.n_elements) + STRUT_WEIGHT * (1.0 - check.strut))
+        if total < best_total:
+            best, best_total = mesh, total
+    return best
 
 
 def _patch_meshes(
