@@ -3,6 +3,7 @@
 Run: python benchmarks/thesis_tables.py [--peers] [--json FILE]
          python benchmarks/thesis_tables.py --compare-flattening
          python benchmarks/thesis_tables.py --compare-matching
+         python benchmarks/thesis_tables.py --closed
 
 For every example at the thesis's inputs (element side, angle criterion,
 sample length from tests/data/thesis_tables.json) it prints the surface
@@ -12,6 +13,9 @@ mesh, offset) to the thesis's fast-offset time alone. With ``--peers`` it also
 meshes the same surfaces with the peers that are installed: gmsh (Algorithm 8 +
 Blossom recombination, and Algorithm 11), Instant Meshes (pyinstantmeshes) and
 QuadriFlow (pyQuadriFlow), each call in its own process with a time limit.
+Each example's row ends with the pure-quad targets it meets or misses, and a
+second table (alone with ``--closed``) meshes a closed sphere, a torus at two
+cell sizes and a CadQuery plate with six bolt holes against theirs.
 """
 
 from __future__ import annotations
@@ -37,6 +41,11 @@ from cqcell.surface.sampling import sample
 # The thesis's inputs and reported figures, as the project keeps them for its tests.
 TABLES = Path(__file__).resolve().parents[1] / "tests" / "data" / "thesis_tables.json"
 GMSH11_SIZE = 2.4  # gmsh's quasi-structured Algorithm 11 at h = 2.4 L, as the pure-quad issue measured it
+# The pure-quad targets on the thesis examples: % triangles (looser on the three hardest), mean skew, mean AR, side, coverage.
+LOOSE_TRIS = {"hemisphere", "conic", "saddle_2"}
+SKEW_TARGET, AR_TARGET, SIDE_TARGET, COVER_TARGET = 1.5, 1.10, 2.0, 99.0
+# Closed surfaces and the CAD plate: at least this share of quads and at most this mean skew.
+CLOSED_QUADS, PLATE_QUADS, CLOSED_SKEW = 97.0, 90.0, 2.5
 
 
 def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM, matching=BoundaryMatching.SHARED):
@@ -68,6 +77,69 @@ def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM, matching=Boundar
             "conforming": all(v == 0 for v in c.values()),
         },
     )
+
+
+def thesis_targets(name: str, st: dict) -> list[str]:
+    """The pure-quad targets an example's statistics miss, each with its measured figure; empty when all hold."""
+    tris = 2.0 if name in LOOSE_TRIS else 1.0
+    checks = [
+        (st["pct_tris"] <= tris, f"% tris {st['pct_tris']:.1f} > {tris:.0f}"),
+        (st["skew_mean"] <= SKEW_TARGET, f"skew {st['skew_mean']:.2f} > {SKEW_TARGET}"),
+        (st["ar_mean"] <= AR_TARGET, f"AR {st['ar_mean']:.3f} > {AR_TARGET:.2f}"),
+        (abs(st["side_pct"] - 100) <= SIDE_TARGET, f"side {st['side_pct']:.1f} % off by more than {SIDE_TARGET:.0f} %"),
+        (100 * st["coverage"] >= COVER_TARGET, f"coverage {100 * st['coverage']:.1f} < {COVER_TARGET:.0f}"),
+        (st["conforming"], "not conforming"),
+    ]
+    return [msg for ok, msg in checks if not ok]
+
+
+def closed_surfaces() -> list[tuple[str, object, float, float]]:
+    """(name, triangles or STEP path, L, quad target %) of the closed surfaces and the CAD plate the pure-quad issue names."""
+    import tempfile
+
+    import cadquery as cq
+    import trimesh
+
+    sphere = np.asarray(trimesh.creation.icosphere(subdivisions=5, radius=1.0).triangles)
+    torus = np.asarray(trimesh.creation.torus(major_radius=1.0, minor_radius=0.5, major_sections=100, minor_sections=44).triangles)
+    plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
+    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    step = Path(tempfile.mkdtemp()) / "plate.step"
+    cq.exporters.export(plate, str(step))
+    diagonal = float(np.linalg.norm(np.ptp(torus.reshape(-1, 3), axis=0)))
+    return [
+        ("sphere, d 2, L = d / 20", sphere, 0.1, CLOSED_QUADS),
+        ("torus R 1 r 0.5, L = 2 pi r / 20", torus, 2 * np.pi * 0.5 / 20, CLOSED_QUADS),
+        ("torus R 1 r 0.5, L = diagonal / 20", torus, diagonal / 20, CLOSED_QUADS),
+        ("plate, 6 holes of 6.5, L = 5", step, 5.0, PLATE_QUADS),
+        ("plate, 6 holes of 6.5, L = 6.5", step, 6.5, PLATE_QUADS),
+    ]
+
+
+def closed_table() -> None:
+    """The closed surfaces and the CAD plate: % quads and mean skew against their targets."""
+    from cqcell.config import Config
+    from cqcell.inputs import prepare
+
+    print("\nClosed surfaces and a CAD plate with a bolt pattern (default mesher): % quads, mean skew, mean AR, side % L, conforming")
+    for name, source, L, quads_target in closed_surfaces():
+        cfg = Config(cell_size=L, offset=L / 2)
+        s = prepare(source, cfg).surface
+        t0 = time.perf_counter()
+        m = build_surface_mesh(s, None, L, cfg.angle_criterion)
+        dt = time.perf_counter() - t0
+        skew, ar = quad_skew_aspect(m.points[m.quads])
+        pct = 100 * len(m.quads) / max(1, m.n_elements)
+        side = 100 * side_lengths(m.points, m.quads).mean() / L
+        conforming = not any(m.conformity().values())
+        missed = [f"quads {pct:.1f} < {quads_target:.0f}"] if pct < quads_target else []
+        missed += [f"skew {skew.mean():.2f} > {CLOSED_SKEW}"] if skew.mean() > CLOSED_SKEW else []
+        missed += [] if conforming else ["not conforming"]
+        verdict = "targets met" if not missed else "missed: " + "; ".join(missed)
+        print(
+            f"{name:36s} L {L:6.3f} {m.partitions.count:3d} parts {pct:6.1f} % quads {skew.mean():5.2f} deg {ar.mean():6.3f} {side:6.1f} "
+            f"{'yes' if conforming else 'NO':>3s} {dt:5.1f} s  {verdict}"
+        )
 
 
 def offset_example(s, smp, m, D, method):
@@ -290,7 +362,11 @@ def main() -> None:
     ap.add_argument("--json", metavar="FILE", help="write all figures to a JSON file")
     ap.add_argument("--compare-flattening", action="store_true", help="only compare the three flattening methods")
     ap.add_argument("--compare-matching", action="store_true", help="only compare shared boundary nodes with the thesis's matching")
+    ap.add_argument("--closed", action="store_true", help="only mesh the closed surfaces and the CAD plate")
     args = ap.parse_args()
+    if args.closed:
+        closed_table()
+        return
     tables = json.loads(TABLES.read_text())
     if args.compare_flattening:
         compare_flattening(tables)
@@ -313,6 +389,7 @@ def main() -> None:
             f"{ex['name']:14s} {st['partitions']:>3d}/{ex['partitions']:<3d} {st['quads']:>5d}/{th['quads']:<5d} "
             f"{st['pct_tris']:>5.1f}/{th_pct:<5.1f} {st['skew_mean']:>6.2f}/{th['skew']['mean']:<6.2f} "
             f"{st['ar_mean']:>7.3f}/{th['aspect_ratio']['mean']:<7.3f} {st['side_pct']:>6.1f}/{th_side:<6.1f} {100 * st['coverage']:>5.1f} {'yes' if st['conforming'] else 'NO':>5s}"
+            f"  {'targets met' if not thesis_targets(ex['name'], st) else 'missed: ' + '; '.join(thesis_targets(ex['name'], st))}"
         )
         fast_s, fast = offset_example(s, smp, m, inp["offset"], OffsetMethod.FAST)
         pc_s, pc = offset_example(s, smp, m, inp["offset"], OffsetMethod.POINTCLOUD)
@@ -332,7 +409,11 @@ def main() -> None:
                     rec[key] = run(s, inp["element_side"])
         results.append(rec)
 
-    print("\nOffset (corner-to-corner distance / D) and times; ratio = thesis fast-offset time / our whole mesh stage")
+    closed_table()
+
+    print(
+        "\nOffset (corner-to-corner distance / D) and times; ratio = thesis fast-offset time / our whole mesh stage (target: at least 100)"
+    )
     print(
         f"{'example':14s} {'fast mean':>10s} {'fast max':>9s} {'true min':>9s} {'thesis mean':>12s} {'thesis max':>11s} {'ours s':>7s} {'thesis s':>9s} {'ratio':>8s} {'pc mean':>8s} {'pc s':>6s} {'thesis pc s':>12s}"
     )
