@@ -389,7 +389,7 @@ class SideProcess:
         while (data := self._outbox.get()) is not None:
             try:
                 self._conn.send_bytes(data)
-            except OSError:  # the process ended; whoever waits for an answer finds out
+            except (OSError, TypeError, ValueError):  # the process ended, or the pipe was closed; whoever waits finds out
                 return
 
     def submit(self, fn: Callable, *args) -> SideTask:
@@ -422,6 +422,9 @@ class SideProcess:
         if self._proc.is_alive():
             self._proc.terminate()
         self._proc.join()
+        # The sender may be in the middle of a large task: with the process gone its write fails and it returns.
+        # Closing the pipe under it instead made the write fail on a closed handle, with a traceback on Ctrl-C.
+        self._sender.join(timeout=10)
         self._conn.close()
 
 
