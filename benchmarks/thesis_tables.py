@@ -54,29 +54,28 @@ def mesh_example(name, L, crit, ls, flattening=Flattening.LSCM, matching=Boundar
     smp = sample(s, ls)
     m = build_surface_mesh(s, smp, L, crit, flattening, boundary_matching=matching)
     t_mesh = time.perf_counter() - t0
+    return s, smp, m, t_mesh, mesh_stats(s, m, L)
+
+
+def mesh_stats(s, m, L) -> dict:
+    """Table 5-1 quantities of our mesh ``m`` of surface ``s`` at element side ``L``."""
     skew, ar = quad_skew_aspect(m.points[m.quads])
     sides = side_lengths(m.points, m.quads).ravel()
     c = m.conformity()
-    return (
-        s,
-        smp,
-        m,
-        t_mesh,
-        {
-            "partitions": m.partitions.count,
-            "quads": len(m.quads),
-            "tris": len(m.tris),
-            "pct_tris": 100 * len(m.tris) / max(1, len(m.tris) + len(m.quads)),
-            "skew_mean": float(skew.mean()),
-            "skew_max": float(skew.max()),
-            "ar_mean": float(ar.mean()),
-            "ar_max": float(ar.max()),
-            "side_pct": float(100 * sides.mean() / L),
-            "side_std_pct": float(100 * sides.std() / L),
-            "coverage": float(mesh_area(m.points, m.quads, m.tris) / s.area),
-            "conforming": all(v == 0 for v in c.values()),
-        },
-    )
+    return {
+        "partitions": m.partitions.count,
+        "quads": len(m.quads),
+        "tris": len(m.tris),
+        "pct_tris": 100 * len(m.tris) / max(1, len(m.tris) + len(m.quads)),
+        "skew_mean": float(skew.mean()),
+        "skew_max": float(skew.max()),
+        "ar_mean": float(ar.mean()),
+        "ar_max": float(ar.max()),
+        "side_pct": float(100 * sides.mean() / L),
+        "side_std_pct": float(100 * sides.std() / L),
+        "coverage": float(mesh_area(m.points, m.quads, m.tris) / s.area),
+        "conforming": all(v == 0 for v in c.values()),
+    }
 
 
 def thesis_targets(name: str, st: dict) -> list[str]:
@@ -128,17 +127,15 @@ def closed_table() -> None:
         t0 = time.perf_counter()
         m = build_surface_mesh(s, None, L, cfg.angle_criterion)
         dt = time.perf_counter() - t0
-        skew, ar = quad_skew_aspect(m.points[m.quads])
-        pct = 100 * len(m.quads) / max(1, m.n_elements)
-        side = 100 * side_lengths(m.points, m.quads).mean() / L
-        conforming = not any(m.conformity().values())
+        st = mesh_stats(s, m, L)
+        pct = 100 - st["pct_tris"]
         missed = [f"quads {pct:.1f} < {quads_target:.0f}"] if pct < quads_target else []
-        missed += [f"skew {skew.mean():.2f} > {CLOSED_SKEW}"] if skew.mean() > CLOSED_SKEW else []
-        missed += [] if conforming else ["not conforming"]
+        missed += [f"skew {st['skew_mean']:.2f} > {CLOSED_SKEW}"] if st["skew_mean"] > CLOSED_SKEW else []
+        missed += [] if st["conforming"] else ["not conforming"]
         verdict = "targets met" if not missed else "missed: " + "; ".join(missed)
         print(
-            f"{name:36s} L {L:6.3f} {m.partitions.count:3d} parts {pct:6.1f} % quads {skew.mean():5.2f} deg {ar.mean():6.3f} {side:6.1f} "
-            f"{'yes' if conforming else 'NO':>3s} {dt:5.1f} s  {verdict}"
+            f"{name:36s} L {L:6.3f} {st['partitions']:3d} parts {pct:6.1f} % quads {st['skew_mean']:5.2f} deg {st['ar_mean']:6.3f} "
+            f"{st['side_pct']:6.1f} {'yes' if st['conforming'] else 'NO':>3s} {dt:5.1f} s  {verdict}"
         )
 
 

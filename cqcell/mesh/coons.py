@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def _arc_parameter(side: np.ndarray) -> np.ndarray:
+def arc_parameter(side: np.ndarray) -> np.ndarray:
     """(k + 1,) float in [0, 1]: normalised arc length along a polyline (k + 1, d)."""
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(side, axis=0), axis=1))]
     return s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, len(side))
@@ -44,8 +44,8 @@ def coons_grid(bottom: np.ndarray, right: np.ndarray, top: np.ndarray, left: np.
     for a, b, name in ((bottom[0], left[0], "00"), (bottom[-1], right[0], "10"), (top[0], left[-1], "01"), (top[-1], right[-1], "11")):
         if not np.allclose(a, b, atol=1e-9 * (1.0 + np.abs(a).max())):
             raise ValueError(f"the sides do not meet at corner {name}")
-    sb, st = _arc_parameter(bottom), _arc_parameter(top)
-    tl, tr = _arc_parameter(left), _arc_parameter(right)
+    sb, st = arc_parameter(bottom), arc_parameter(top)
+    tl, tr = arc_parameter(left), arc_parameter(right)
     # Parameters of node (i, j): the i-th line runs from bottom[i] to top[i], the j-th from left[j] to right[j].
     # Their crossing solves s = sb + t (st - sb), t = tl + s (tr - tl).
     SB, ST = sb[:, None], st[:, None]

@@ -227,10 +227,15 @@ def four_sides(
     if got is None or len(got[0]) != 4:
         return None
     at, sides = got
-    length = [float(nodes.chain_lengths[s].sum()) for s in sides]
-    if max(length[0], length[2]) > TAPER * min(length[0], length[2]) or max(length[1], length[3]) > TAPER * min(length[1], length[3]):
+    if max(taper_ratios(nodes, sides)) > TAPER:
         return None
     return at, sides
+
+
+def taper_ratios(nodes: BoundaryNodes, sides: list[list[int]]) -> tuple[float, float]:
+    """Longest over shortest of sides 0 and 2, and of sides 1 and 3, of a four-sided loop whose sides are boundary lines ``sides``."""
+    length = [float(nodes.chain_lengths[s].sum()) for s in sides]
+    return tuple(max(length[k], length[k + 2]) / max(min(length[k], length[k + 2]), 1e-300) for k in (0, 1))
 
 
 def find_patches(surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict) -> list[PatchSides]:

@@ -25,10 +25,11 @@ import numpy as np
 from ..config import Flattening
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes, loop_nodes
+from .coons import arc_parameter
 from .grid import Patch, locate
 from .optimise import optimise_quads
 from .partition import Partitions
-from .patches import TAPER, chain_of_pairs, corner_positions, corner_sides, lift_patch, node_uv, ring_run, single_loops
+from .patches import TAPER, chain_of_pairs, corner_positions, corner_sides, lift_patch, node_uv, ring_run, single_loops, taper_ratios
 from .quality import loop_area, polygon_areas
 
 
@@ -64,9 +65,7 @@ def find_tapers(
         if got is None or len(got[0]) != 4:
             continue
         at, sides = got
-        length = [float(nodes.chain_lengths[s].sum()) for s in sides]
-        ratio = [max(length[k], length[k + 2]) / max(min(length[k], length[k + 2]), 1e-300) for k in (0, 1)]
-        tapering = [r > TAPER for r in ratio]
+        tapering = [r > TAPER for r in taper_ratios(nodes, sides)]
         if tapering[0] == tapering[1]:
             continue  # a plain patch, or one that tapers both ways
         first = 0 if tapering[0] else 1
@@ -147,13 +146,13 @@ def wedge_places(
     a = len(lower) - 1
     inner = np.arange(1, a) if a > 1 else np.arange(a + 1)
     chosen: list[int] = []
+    along = None if narrow is None else np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(narrow, axis=0), axis=1))]
     for q in range(w):
         mid = np.array([int(upper[k + 2 * sum(1 for c in chosen if c < k) + 1]) for k in inner.tolist()])
         banned = np.array([int(lower[k]) in avoid for k in inner.tolist()]) | np.isin(mid, list(avoid))
         if narrow is None:
             score = -np.abs(inner - a * (q + 0.5) / w)
         else:
-            along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(narrow, axis=0), axis=1))]
             score = 2.0 * np.minimum(along[inner], along[-1] - along[inner])
             if taken:
                 gap = np.linalg.norm(narrow[inner][:, None, :] - np.array(taken)[None], axis=2).min(axis=1)
@@ -199,15 +198,9 @@ def strip_quads(lower: np.ndarray, upper: np.ndarray, at: list[int]) -> tuple[np
     return np.array(quads, dtype=np.int64).reshape(-1, 4), irregular
 
 
-def _arc(side: np.ndarray) -> np.ndarray:
-    """(r,) float in [0, 1]: normalised arc length along a polyline (r, d)."""
-    d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(side, axis=0), axis=1))]
-    return d / d[-1] if d[-1] > 0 else np.linspace(0.0, 1.0, len(side))
-
-
 def _along(side: np.ndarray, s: np.ndarray) -> np.ndarray:
     """(k, d) float: points at normalised arc lengths ``s`` (k,) along a polyline (r, d)."""
-    d = _arc(side)
+    d = arc_parameter(side)
     return np.stack([np.interp(s, d, side[:, k]) for k in range(side.shape[1])], axis=1)
 
 
@@ -217,7 +210,7 @@ def row_curve(bottom: np.ndarray, right: np.ndarray, top: np.ndarray, left: np.n
     The row runs from ``left[j]`` to ``right[j]``; its height parameter blends
     the two sides' own arc lengths, as in :func:`~cqcell.mesh.coons.coons_grid`.
     """
-    t = (_arc(left)[j] * (1 - s) + _arc(right)[j] * s)[:, None]
+    t = (arc_parameter(left)[j] * (1 - s) + arc_parameter(right)[j] * s)[:, None]
     s2 = s[:, None]
     ruled = (1 - t) * _along(bottom, s) + t * _along(top, s) + (1 - s2) * left[j] + s2 * right[j]
     bilinear = (1 - s2) * (1 - t) * bottom[0] + s2 * (1 - t) * bottom[-1] + (1 - s2) * t * top[0] + s2 * t * top[-1]
