@@ -389,8 +389,12 @@ def _part(res) -> trimesh.Trimesh:
 
 def joined_task(skinned: Skinned, lattice: bytes) -> tuple[bytes, int]:
     """Worker task: :meth:`Skinned._joined` of a lattice's BRep bytes, with CAD shapes sent as BRep bytes too."""
+    from .cad import fuse
     from .cad.tasks import from_bytes, to_bytes
 
+    # The hubs are built by now and this is the only task: OCCT's own threads may take the worker machine's cores,
+    # which the hub tasks turned off on this worker.
+    fuse.serial_kernel(False)
     shape, faces = skinned.with_shapes(from_bytes)._joined(from_bytes(lattice))
     return to_bytes(shape), faces
 

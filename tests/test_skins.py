@@ -274,13 +274,15 @@ def test_lightened_step_part_keeps_its_cad_faces(lightened):
     # The box's fillets are quarter cylinders and its corners eighth spheres of radius 5: on a STEP input they stay
     # those faces in the lightened part's STEP file, with their exact areas, instead of facets of the tessellation.
     import cadquery as cq
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
 
     res, part = lightened
     assert res.report["skins"]["outer_faces"] == "cad"
     assert res.report["skins"]["part_volume"] == pytest.approx(part, rel=1e-9)
     shape = cq.importers.importStep(str(res.files["lattice.step"]))
     cylinders = [f for f in shape.faces("%CYLINDER").vals() if abs(f._geomAdaptor().Cylinder().Radius() - 5) < 1e-9]
-    spheres = [f for f in shape.faces("%SPHERE").vals() if abs(f._geomAdaptor().Sphere().Radius() - 5) < 1e-9]
+    # Node spheres split at their seams read back on trimmed copies of the sphere: the adaptor sees through both.
+    spheres = [f for f in shape.faces("%SPHERE").vals() if abs(BRepAdaptor_Surface(f.wrapped).Sphere().Radius() - 5) < 1e-9]
     edges = 4 * (30 + 20 + 10)  # the straight length of the box's twelve rounded edges
     assert sum(f.Area() for f in cylinders) == pytest.approx(0.5 * np.pi * 5 * edges, rel=1e-7)
     assert sum(f.Area() for f in spheres) == pytest.approx(4 * np.pi * 25, rel=1e-7)

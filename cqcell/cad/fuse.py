@@ -318,10 +318,13 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     raise CadError(f"a node hub near ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) did not fuse into one valid solid")
 
 
-def serial_kernel() -> None:
-    """OCCT's own threads off in this process: a worker that builds hubs is itself the parallelism."""
+def serial_kernel(serial: bool = True) -> None:
+    """OCCT's own threads off in this process: a worker that builds hubs is itself the parallelism.
+
+    ``serial=False`` turns them on again, for a task that runs alone on its worker (the skins' boolean).
+    """
     global _PARALLEL
-    _PARALLEL = False
+    _PARALLEL = not serial
 
 
 def fuse_lattice(

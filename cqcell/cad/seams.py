@@ -34,20 +34,24 @@ from .solids import _FRAMES, best_seam, count, is_valid, volume
 _MERIDIAN = np.linspace(-np.pi / 2, np.pi / 2, 49)  # samples of the seam, pole to pole
 
 
+def seam_edges(face) -> int:
+    """How many distinct seam edges (closed on the face) ``face`` has: 1 on a whole sphere or cylinder, 2 or more where its seam is cut."""
+    face = TopoDS.Face_s(face)
+    edges = TopTools_IndexedMapOfShape()
+    ex = TopExp_Explorer(face, TopAbs_EDGE)
+    while ex.More():
+        edges.Add(ex.Current())
+        ex.Next()
+    return sum(BRep_Tool.IsClosed_s(TopoDS.Edge_s(edges.FindKey(i)), face) for i in range(1, edges.Extent() + 1))
+
+
 def seam_broken(shape: TopoDS_Shape) -> bool:
     """True when a sphere face of ``shape`` has its seam cut into two or more edges."""
     faces = TopExp_Explorer(shape, TopAbs_FACE)
     while faces.More():
         face = TopoDS.Face_s(faces.Current())
-        if BRepAdaptor_Surface(face).GetType() == GeomAbs_Sphere:
-            edges = TopTools_IndexedMapOfShape()
-            ex = TopExp_Explorer(face, TopAbs_EDGE)
-            while ex.More():
-                edges.Add(ex.Current())
-                ex.Next()
-            seams = sum(BRep_Tool.IsClosed_s(TopoDS.Edge_s(edges.FindKey(i)), face) for i in range(1, edges.Extent() + 1))
-            if seams >= 2:
-                return True
+        if BRepAdaptor_Surface(face).GetType() == GeomAbs_Sphere and seam_edges(face) >= 2:
+            return True
         faces.Next()
     return False
 
