@@ -28,6 +28,7 @@ from .principal import principal_partition
 from .quality import conformity, newell_normals, quad_skew_aspect, side_lengths
 from .relax import relax_on_surface
 from .repair import collapse_short_edges, flip_flat_triangles, merge_triangle_pairs, split_flat_quads
+from .ring_patches import RingSides, find_rings, ring_constraints, ring_partition
 from .taper_patches import TaperSides, find_tapers, taper_constraints, taper_partition
 
 log = logging.getLogger(__name__)
@@ -240,16 +241,18 @@ def _patch_meshes(
     ells = find_ells(surface, parts, nodes, flattening, flat, skip)
     discs = find_discs(surface, parts, nodes, flattening, flat, skip | {ell.partition for ell in ells}) if with_ngons else []
     tapers = find_tapers(surface, parts, nodes, flattening, flat, skip)
+    rings = find_rings(surface, parts, nodes, flattening, flat, skip)
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
-    def counts_for(plates, ngons, ells=(), discs=(), tapers=()):
-        """Counts with the n-gons' spokes, the L-shapes' equalities, the discs' quarters and the tapers' rows, or None."""
+    def counts_for(plates, ngons, ells=(), discs=(), tapers=(), rings=()):
+        """Counts with the n-gons' spokes, the L-shapes' equalities, the discs' quarters and the tapers' and rings' rows, or None."""
         equal, lengths = ngon_constraints(ngons, len(nodes.chain_lengths))
         d_equal, d_lengths = disc_constraints(list(discs), len(nodes.chain_lengths) + len(lengths))
         t_equal, t_even = taper_constraints(list(tapers))
-        extra = (equal + ell_constraints(ells) + d_equal + t_equal, np.r_[lengths, d_lengths])
+        r_equal, r_even = ring_constraints(list(rings))
+        extra = (equal + ell_constraints(ells) + d_equal + t_equal + r_equal, np.r_[lengths, d_lengths])
         try:
-            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, extra, t_even)
+            return interval_counts(nodes, found + [pl.outline for pl in plates], L, hole_counts(plates), areas, extra, t_even + r_even)
         except MeshError:
             return None
 
@@ -266,15 +269,15 @@ def _patch_meshes(
         counts = counts_for([], []) if found else None
     if counts is not None:
         out.append(mesh_of(plates, [], counts))
-    # L-shapes, discs and tapers tie their neighbours' counts as well: a second mesh, and the score chooses.
-    more_counts = counts_for(plates, [], ells, discs, tapers) if ells or discs or tapers else None
+    # L-shapes, discs, tapers and rings tie their neighbours' counts as well: a second mesh, and the score chooses.
+    more_counts = counts_for(plates, [], ells, discs, tapers, rings) if ells or discs or tapers or rings else None
     if more_counts is None:
-        ells, discs, tapers = [], [], []
+        ells, discs, tapers, rings = [], [], [], []
     else:
-        out.append(mesh_of(plates, [], more_counts, [*ells, *discs, *tapers]))
-    ngon_counts = counts_for(plates, ngons, ells, discs, tapers) if ngons else None
+        out.append(mesh_of(plates, [], more_counts, [*ells, *discs, *tapers, *rings]))
+    ngon_counts = counts_for(plates, ngons, ells, discs, tapers, rings) if ngons else None
     if ngon_counts is not None:
-        out.append(mesh_of(plates, ngons, ngon_counts, [*ells, *discs, *tapers]))
+        out.append(mesh_of(plates, ngons, ngon_counts, [*ells, *discs, *tapers, *rings]))
     return out
 
 
@@ -375,6 +378,8 @@ def _shared_mesh(
             patch = disc_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif isinstance(structured.get(p), TaperSides):
             patch = taper_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
+        elif isinstance(structured.get(p), RingSides):
+            patch = ring_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif p in structured:
             patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         if patch is None:

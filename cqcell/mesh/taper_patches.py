@@ -265,7 +265,7 @@ def taper_quads(numbers: list[np.ndarray], rows: list[np.ndarray] | None = None)
     return np.vstack(out)
 
 
-def _row_widths(flat: tuple, side_uv: list[np.ndarray], samples: int = 48) -> np.ndarray:
+def row_widths(flat: tuple, side_uv: list[np.ndarray], samples: int = 48) -> np.ndarray:
     """(m + 1,) float: the length on the surface of each row of a patch whose sides ``side_uv`` lie in the flattened partition ``flat``.
 
     Measured in 3-D, as the flattening scales lengths unevenly on a doubly
@@ -305,7 +305,7 @@ def taper_partition(
     ring_uv = node_uv(nodes, surface, verts, uv, ring)
     sides = [runs[0], runs[1], runs[2][::-1], runs[3][::-1]]  # bottom, right, top and left, as in the Coons fill
     side_uv = [ring_uv[s] for s in sides]
-    counts = row_counts(_row_widths(flat, side_uv), n[0], n[2], cell_size)
+    counts = row_counts(row_widths(flat, side_uv), n[0], n[2], cell_size)
     rows = taper_nodes(*side_uv, counts)
     numbers, placed, nxt = [sides[0]], [ring_uv], len(ring)
     for j in range(1, len(rows) - 1):
