@@ -73,6 +73,9 @@ class Result:
     skins: SkinPlan | None = None
     preview: object | None = None  # cqcell.mesh_out.preview.Preview: a light mesh for viewers
     surface_faces: np.ndarray | None = None  # (e, 4) int: every surface element, -1 padded, left-out cells' included
+    layer_mesh: SurfaceMesh | None = (
+        None  # the mesh before cells whose struts crowd were left out: its layer holds, and a hollow core spans it
+    )
 
 
 def _timed(report: dict, name: str):
@@ -435,6 +438,8 @@ def _without_cells(res: Result, template, elements: np.ndarray, kept: float) -> 
         len(elements) * cfg.layers,
         kept,
     )
+    if res.layer_mesh is None:
+        res.layer_mesh = res.mesh
     res.mesh = without_elements(res.mesh, elements)
     res.cells = _cells(res.mesh, res.offsets, res.skins, cfg.offset)
     res.report["cells"] = cell_statistics(res.cells)

@@ -99,9 +99,9 @@ def seam_directions(surface, g: LatticeGraph, p: SkinPlan) -> dict[int, np.ndarr
     return {int(v): -inward[v] for v in np.flatnonzero(np.isfinite(depth))}
 
 
-def _refined(res, tolerance: float, most: int) -> tuple[Refined, list[np.ndarray]]:
-    """The run's surface mesh refined for its slabs, less the elements at pinch vertices (:func:`without_pinches`)."""
-    m = res.mesh
+def _refined(res, tolerance: float, most: int, mesh=None) -> tuple[Refined, list[np.ndarray]]:
+    """The run's surface mesh (or ``mesh``, on the same points) refined for its slabs, less the elements at pinch vertices (:func:`without_pinches`)."""
+    m = res.mesh if mesh is None else mesh
     elements = without_pinches([m.quads, m.tris])
     return refine(res.surface, m.points, elements, tolerance, most), elements
 
@@ -122,8 +122,9 @@ def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | 
     """What a closed part loses inside its skin: the lattice's space and, for a hollow core, the core; and how deep they lie.
 
     The lattice's space covers only the cells that were kept: where cells
-    are left out (walls thinner than the layer, fillets tighter than it),
-    the part stays solid. With ``beyond``, and every cell kept, also the
+    are left out (walls thinner than the layer, fillets tighter than it,
+    struts that crowd), the part stays solid. A hollow core spans the cells
+    left out for crowding too, since their layer holds. With ``beyond``, and every cell kept, also the
     part beyond the lattice's space, closed: the space is then the part's
     inner offset less it (:func:`cqcell.cad.skin.inner_offset`). The
     least depth of the hollows' vertices in the tessellated part comes last.
@@ -131,19 +132,26 @@ def hollows(res, p: SkinPlan, beyond: bool = False) -> tuple[list[Slab], Slab | 
     Raises
     ------
     InputError
-        For a hollow core when cells were left out: the core would have no
-        closed inner skin. Where a hollow would cross the part's faces.
+        For a hollow core when cells were left out where the layer does not
+        hold: the core would have no closed inner skin. Where a hollow would
+        cross the part's faces.
     """
     # Inner faces need not follow the input as closely as a skin's outer face: within a fifth of the skin.
     refined, elements = _refined(res, 2 * FACE_TOLERANCE * p.outer, 2)
     out = [_slab(res, refined, "lattice space", p.outer, p.height - p.inner)]
     left = _left_out(res, elements)
     if p.core is Core.HOLLOW:
-        core = _slab(res, refined, "hollow core", p.height, None)
+        # Cells left out only where struts crowd keep a layer that holds: the core spans them, and they stay solid.
+        spans = res.mesh if res.layer_mesh is None else res.layer_mesh
+        spanned, held = (refined, elements) if spans is res.mesh else _refined(res, 2 * FACE_TOLERANCE * p.outer, 2, spans)
+        core = _slab(res, spanned, "hollow core", p.height, None)
         if not core.mesh.is_watertight:
+            unheld = spans.n_elements - sum(len(e) for e in held)
+            unheld += res.report.get("offset", {}).get("thinning", {}).get("elements_left_out", 0)
+            where = f"it does not hold at {unheld} of its cells" if unheld else "its far side does not close"
             raise InputError(
-                f"--core hollow needs the layer all round the part, but {left} of its cells were left out (walls thinner "
-                "than the layer, fillets tighter than it, crowded struts); use --core solid, or a smaller --offset or fewer --layers"
+                f"--core hollow needs the layer all round the part, but {where} (walls thinner than the layer, fillets "
+                "tighter than it); use --core solid, or a smaller --offset or fewer --layers"
             )
         out.append(core)
     # The hollows become inner shells of the part with no boolean against it, so none may cross its faces.
