@@ -337,24 +337,22 @@ def test_hollow_core_warns_without_drain_holes(tmp_path, caplog):
     assert res.stl_check.cavities == 2  # the core and the lattice's space, both closed
 
 
-def test_a_pocketed_box_keeps_its_hollow_core_where_only_crowded_cells_are_left_out(tmp_path):
+def test_a_pocketed_box_keeps_its_hollow_core_where_only_crowded_cells_are_left_out():
     """Cells left out because their struts crowd (beside the pocket's rim) keep a layer that holds: the core spans them.
 
     Such a part had been refused with --core hollow, and --core solid or a smaller --offset named as the way on,
-    neither of which touched the crowding.
+    neither of which touched the crowding. The part is a file: CadQuery writes a shape's STEP entities in another
+    order in every process, and the mesh follows the order of the faces it reads (see tests/data/README.md).
     """
-    import cadquery as cq
+    from pathlib import Path
 
-    box = cq.Workplane("XY").box(60, 40, 25).edges("|Z").fillet(8).faces(">Z").workplane().rect(30, 18).cutBlind(-10)
-    box = box.faces(">Z").edges("not(<X or >X or <Y or >Y)").fillet(2)
-    step = tmp_path / "pocketed.step"
-    cq.exporters.export(box, str(step))
-    cfg = Config(cell_size=6, offset=3, skin=T, core="hollow", drain_holes=2.0, stl_only=True)
+    step = Path(__file__).parent / "data" / "pocketed_box.step"
+    cfg = Config(cell_size=6, offset=4, skin=T, core="hollow", drain_holes=2.0, stl_only=True)
     res = run(str(step), cfg, None, figures=False)
     assert res.report["lattice"]["elements_left_out_crowded"] > 0  # the case at hand
     sk = res.report["skins"]
     core = next(s for s in sk["slabs"] if s["name"] == "hollow core")
-    assert core["volume"] > 0.3 * box.val().Volume()
+    assert core["volume"] > 0.3 * sk["part_volume"]
     assert res.stl_mesh.is_watertight and res.stl_check.ok
     assert res.stl_check.cavities == 0  # the drain holes open the core and the lattice's space
     assert 0.5 < sk["weight_saved"] < 0.8
