@@ -73,9 +73,8 @@ class Result:
     skins: SkinPlan | None = None
     preview: object | None = None  # cqcell.mesh_out.preview.Preview: a light mesh for viewers
     surface_faces: np.ndarray | None = None  # (e, 4) int: every surface element, -1 padded, left-out cells' included
-    layer_mesh: SurfaceMesh | None = (
-        None  # the mesh before cells whose struts crowd were left out: its layer holds, and a hollow core spans it
-    )
+    # The mesh before cells whose struts crowd were left out: its layer holds there, and a hollow core spans it.
+    layer_mesh: SurfaceMesh | None = None
 
 
 def _timed(report: dict, name: str):
@@ -194,19 +193,14 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
     skins = skin_plan(cfg, all(b.closed for b in prepared.bodies))
     tried: dict[int, tuple[SurfaceMesh, OffsetLayers]] = {}
 
+    def offset_of(m: SurfaceMesh, strict: bool = False) -> OffsetLayers:
+        return offset_layers(
+            surface, samples, m.points, m.kind, m.ref, [m.quads, m.tris], cfg.offset, cfg.layers, cfg.offset_method, strict
+        )
+
     def cells(candidate: SurfaceMesh) -> CellCheck:
         """What the layer does to a candidate mesh's cells; its offsets are kept for the one chosen."""
-        off = offset_layers(
-            surface,
-            samples,
-            candidate.points,
-            candidate.kind,
-            candidate.ref,
-            [candidate.quads, candidate.tris],
-            cfg.offset,
-            cfg.layers,
-            cfg.offset_method,
-        )
+        off = offset_of(candidate)
         tried[id(candidate)] = (candidate, off)
         return cell_check(cfg, candidate, off, skins)
 
@@ -227,18 +221,7 @@ def mesh_stage(prepared: Prepared, cfg: Config, report: dict) -> Result:
         if kept is not None and kept[0] is mesh and not cfg.strict_offset:
             offsets = kept[1]  # the choice between meshes offset it already
         else:
-            offsets = offset_layers(
-                surface,
-                samples,
-                mesh.points,
-                mesh.kind,
-                mesh.ref,
-                [mesh.quads, mesh.tris],
-                cfg.offset,
-                cfg.layers,
-                cfg.offset_method,
-                cfg.strict_offset,
-            )
+            offsets = offset_of(mesh, cfg.strict_offset)
     report["mesh"] = mesh_statistics(surface, mesh, cfg.cell_size, samples.points)
     if len(offsets.bad_elements) == mesh.n_elements:
         thickest = min(float(np.median(offsets.scale)), 0.5) * cfg.offset
@@ -284,13 +267,7 @@ def cell_check(cfg: Config, mesh: SurfaceMesh, offsets: OffsetLayers, skins: Ski
     kept_mesh = without_elements(mesh, offsets.bad_elements) if len(offsets.bad_elements) else mesh
     if kept_mesh.n_elements == 0:
         return CellCheck(mesh.n_elements, 0.0)
-    template = get_template(cfg.cell, cfg.templates)
-    cells = _cells(kept_mesh, offsets, skins, cfg.offset)
-    g = build_graph(cells, template, kept_mesh.quads, kept_mesh.tris, cfg.layers, cfg.cell_size)
-    if skins.any:
-        from .sandwich import without_skin_struts
-
-        g = without_skin_struts(g, skins)
+    g = _lattice_graph(cfg, _cells(kept_mesh, offsets, skins, cfg.offset), kept_mesh, skins, get_template(cfg.cell, cfg.templates))
     given = cfg.strut_diameter
     wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
     reach = max(float(default_candidates(cfg.cell_size).max()), given or 0.0)
@@ -314,13 +291,17 @@ def _cells(mesh, offsets, skins: SkinPlan, offset: float):
     return build_cells(base, layers, mesh.quads, mesh.tris, mesh.quad_partition, mesh.tri_partition, 1)
 
 
-def _graph(res: Result, template: Template) -> LatticeGraph:
-    """The lattice graph of the run's cells, less the struts that lie in a skin."""
+def _lattice_graph(cfg: Config, cells, mesh: SurfaceMesh, skins: SkinPlan | None, template: Template) -> LatticeGraph:
+    """The lattice graph of ``cells`` on ``mesh``, less the struts that lie in a skin."""
     from .sandwich import without_skin_struts
 
-    cfg = res.config
-    g = build_graph(res.cells, template, res.mesh.quads, res.mesh.tris, cfg.layers, cfg.cell_size)
-    return without_skin_struts(g, res.skins) if res.skins is not None and res.skins.any else g
+    g = build_graph(cells, template, mesh.quads, mesh.tris, cfg.layers, cfg.cell_size)
+    return without_skin_struts(g, skins) if skins is not None and skins.any else g
+
+
+def _graph(res: Result, template: Template) -> LatticeGraph:
+    """The lattice graph of the run's cells, less the struts that lie in a skin."""
+    return _lattice_graph(res.config, res.cells, res.mesh, res.skins, template)
 
 
 def _closest_struts(g: LatticeGraph, reach: float, widest: float) -> tuple[np.ndarray, np.ndarray]:

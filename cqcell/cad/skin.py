@@ -275,7 +275,7 @@ def readable(shape: TopoDS_Shape) -> TopoDS_Shape:
     is not valid; the undivided shape is kept if neither checks valid. A
     shape with no cut seam is returned as it is.
     """
-    if not _cut_seams(shape):
+    if not any(seam_edges(f) >= 2 for f in subshapes(shape, TopAbs_FACE)):
         return shape
     d = ShapeUpgrade_ShapeDivideClosed(shape)
     d.SetNbSplitPoints(1)
@@ -292,8 +292,3 @@ def readable(shape: TopoDS_Shape) -> TopoDS_Shape:
     if count(out, TopAbs_SOLID) == solids and is_valid(out, parallel=True) and abs(volume(out) / volume(shape) - 1) < 1e-6:
         return out
     return shape
-
-
-def _cut_seams(shape: TopoDS_Shape) -> int:
-    """How many faces of ``shape`` have their seam cut into two or more edges."""
-    return sum(seam_edges(f) >= 2 for f in subshapes(shape, TopAbs_FACE))

@@ -17,12 +17,12 @@ from matplotlib.path import Path as MplPath
 
 from ..config import Flattening
 from ..surface.topology import Surface
-from .boundary import BoundaryNodes, loop_nodes
+from .boundary import BoundaryNodes
 from .coons import grid_quads
 from .grid import Patch, flat_partition, locate
 from .optimise import optimise_quads
 from .partition import Partitions, is_planar_with_holes
-from .patches import PatchSides, chain_of_pairs, four_sides, node_uv, outline_grid, ring_chains
+from .patches import PatchSides, chain_of_pairs, four_sides, loop_rings, outline_grid, ring_chains
 from .quality import loop_area, polygon_areas
 
 log = logging.getLogger(__name__)
@@ -76,8 +76,7 @@ def find_holed_plates(
         verts, _, _, uv, loops = flat[p]
         if len(loops) < 2 or not is_planar_with_holes(surface, fids):
             continue
-        rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
-        puvs = [node_uv(nodes, surface, verts, uv, r) for r in rings]
+        rings, puvs = loop_rings(surface, nodes, flat[p])
         areas = [loop_area(x) for x in puvs]
         outer = int(np.argmax(np.abs(areas)))
         got = four_sides(rings[outer], puvs[outer], nodes, pair_chain, float(np.sign(areas[outer])))
@@ -121,8 +120,7 @@ def holed_plate_partition(
     """Fill a plate with a structured grid and a ring of quads around each hole; None where that does not fit."""
     L = float(cell_size)
     verts, faces_l, V, uv, loops = flat
-    rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
-    puvs = [node_uv(nodes, surface, verts, uv, r) for r in rings]
+    rings, puvs = loop_rings(surface, nodes, flat)
     areas = [loop_area(x) for x in puvs]
     outer = int(np.argmax(np.abs(areas)))
     outline = outline_grid(surface, nodes, verts, uv, rings[outer], plate.outline.corners)

@@ -77,6 +77,13 @@ def corner_positions(nodes: BoundaryNodes, ring: np.ndarray, corners: tuple[int,
     return np.array([int(np.flatnonzero((nodes.kind[ring] == 0) & (nodes.ref[ring] == c))[0]) for c in corners])
 
 
+def loop_rings(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The boundary nodes (k,) int around each loop of a flattened partition ``flat``, and their flattened positions (k, 2)."""
+    verts, _, _, uv, loops = flat
+    rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
+    return rings, [node_uv(nodes, surface, verts, uv, r) for r in rings]
+
+
 def single_loops(surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip=()):
     """Yield (partition, ring, its flattened positions) for every partition with one boundary loop of three nodes or more.
 

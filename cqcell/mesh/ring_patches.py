@@ -22,14 +22,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.path import Path as MplPath
 
 from ..config import Flattening
 from ..surface.topology import Surface
-from .boundary import BoundaryNodes, loop_nodes
+from .boundary import BoundaryNodes
 from .grid import Patch, flat_partition
 from .optimise import optimise_quads
 from .partition import Partitions
-from .patches import PATCH_CORNER, STRAIGHT, TAPER, chain_of_pairs, lift_patch, node_uv, ring_chains, turns
+from .patches import PATCH_CORNER, STRAIGHT, TAPER, chain_of_pairs, lift_patch, loop_rings, ring_chains, turns
 from .quality import loop_area, polygon_areas
 from .taper_patches import row_counts, row_widths, taper_nodes, taper_quads
 
@@ -68,12 +69,17 @@ def _round(puv: np.ndarray, ring: np.ndarray) -> bool:
     return len(ring) >= 6 and turn.min() > -STRAIGHT and turn.max() <= max(PATCH_CORNER, EVEN_TURN * 2 * np.pi / len(ring))
 
 
+def _outer_inner(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The outer loop's nodes and flattened positions, then the inner loop's, of a two-loop partition ``flat``."""
+    rings, puvs = loop_rings(surface, nodes, flat)
+    o = 0 if abs(loop_area(puvs[0])) >= abs(loop_area(puvs[1])) else 1
+    return rings[o], puvs[o], rings[1 - o], puvs[1 - o]
+
+
 def find_rings(
     surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip: set[int]
 ) -> list[RingSides]:
     """The partitions with two round boundary loops, the inner one inside the outer (none in ``skip``; ``flat`` as in :func:`~cqcell.mesh.patches.single_loops`)."""
-    from matplotlib.path import Path as MplPath
-
     pair_chain = chain_of_pairs(nodes)
     found = []
     for p in range(parts.count):
@@ -81,21 +87,17 @@ def find_rings(
             continue
         if p not in flat:
             flat[p] = flat_partition(surface, parts.faces_of(p), method)
-        verts, _, _, uv, loops = flat[p]
-        if len(loops) != 2:
+        if len(flat[p][4]) != 2:
             continue
-        rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
-        puvs = [node_uv(nodes, surface, verts, uv, r) for r in rings]
-        o, i = (0, 1) if abs(loop_area(puvs[0])) >= abs(loop_area(puvs[1])) else (1, 0)
-        if not all(_round(puvs[k], rings[k]) for k in (o, i)):
+        outer, outer_uv, inner, inner_uv = _outer_inner(surface, nodes, flat[p])
+        if not (_round(outer_uv, outer) and _round(inner_uv, inner)) or not MplPath(outer_uv).contains_points(inner_uv).all():
             continue
-        if not MplPath(puvs[o]).contains_points(puvs[i]).all():
-            continue
-        chains = [ring_chains(rings[k], pair_chain) for k in (o, i)]
+        chains = [ring_chains(outer, pair_chain), ring_chains(inner, pair_chain)]
         if any(None in c for c in chains):
             continue
-        lengths = [float(nodes.chain_lengths[sorted(set(c))].sum()) for c in chains]
-        found.append(RingSides(p, tuple(sorted(set(chains[0]))), tuple(sorted(set(chains[1]))), lengths[0] <= EQUAL_TAPER * lengths[1]))
+        lines = [tuple(sorted(set(c))) for c in chains]
+        lengths = [float(nodes.chain_lengths[list(ln)].sum()) for ln in lines]
+        found.append(RingSides(p, lines[0], lines[1], lengths[0] <= EQUAL_TAPER * lengths[1]))
     return found
 
 
@@ -110,16 +112,12 @@ def ring_partition(
     surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, ring: RingSides, first_new_node: int, flat: tuple, cell_size: float
 ) -> Patch | None:
     """Fill one annular partition with rows of quads, or None where its loops' counts do not fit (:attr:`RingSides.equal`) or a quad folds."""
-    verts, _, _, uv, loops = flat
-    rings = [np.array(loop_nodes(verts[lp], surface, nodes), dtype=np.int64) for lp in loops]
-    puvs = [node_uv(nodes, surface, verts, uv, r) for r in rings]
-    o, i = (0, 1) if abs(loop_area(puvs[0])) >= abs(loop_area(puvs[1])) else (1, 0)
-    outer, outer_uv, inner, inner_uv = rings[o], puvs[o], rings[i], puvs[i]
+    outer, outer_uv, inner, inner_uv = _outer_inner(surface, nodes, flat)
     if (len(outer) != len(inner)) if ring.equal else (len(outer) + len(inner)) % 2:
         return None
     orientation = np.sign(loop_area(outer_uv))
     # Both loops clockwise in the flattened plane: along a row, outwards is then to the left, as in a tapering patch.
-    if loop_area(outer_uv) > 0:
+    if orientation > 0:
         outer, outer_uv = outer[::-1], outer_uv[::-1]
     if loop_area(inner_uv) > 0:
         inner, inner_uv = inner[::-1], inner_uv[::-1]
