@@ -65,6 +65,81 @@ def _bodies(shape: cq.Shape) -> list[cq.Shape]:
     return list(shells) if shells else [cq.Compound.makeCompound(shape.Faces())]
 
 
+def _order_key(shape: cq.Shape, quantum: float) -> tuple:
+    """A key that orders faces or bodies by their geometry alone: kind, size, then centre of mass."""
+    size = shape.Volume() if shape.ShapeType() == "Solid" else shape.Area()
+    c = shape.Center()
+    kind = shape.geomType() if shape.ShapeType() == "Face" else shape.ShapeType()
+    return (kind, *(round(x / quantum) for x in (size, c.x, c.y, c.z)))
+
+
+def _in_order(shapes: list[cq.Shape], quantum: float) -> list[cq.Shape]:
+    """``shapes`` sorted by geometry, so that two exports of one part are read alike.
+
+    A STEP writer may list a shape's entities in any order (CadQuery's differs per process), and what is built
+    from the triangles downstream (samples, partitions, grids) follows their order. Shapes whose keys tie keep
+    the file's order.
+    """
+    return sorted(shapes, key=lambda s: _order_key(s, quantum))
+
+
+def _corner_ids(t: np.ndarray, quantum: float) -> np.ndarray:
+    """(f, 3) int: corners of triangles (f, 3, 3) numbered in lexicographic order of their rounded coordinates."""
+    return np.unique(np.round(t.reshape(-1, 3) / quantum), axis=0, return_inverse=True)[1].reshape(-1, 3)
+
+
+def _angle(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k,) angle at points p (k, 3) between the directions to a and b."""
+    u, v = a - p, b - p
+    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.einsum("ij,ij->i", u, v))
+
+
+def _flip_ties(t: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """Triangles (f, 3, 3) whose cocircular quads take the diagonal at their least corner.
+
+    A mesher's Delaunay test cannot choose between the diagonals of four cocircular points (a cylinder's or a
+    torus's grid cell), so it takes whichever comes first; this rule takes the same one for any input order.
+    """
+    f = len(t)
+    e = ids[:, [0, 1, 1, 2, 2, 0]].reshape(f, 3, 2)
+    lo, hi = e.min(axis=2).ravel(), e.max(axis=2).ravel()
+    order = np.lexsort((hi, lo))
+    same = (lo[order][1:] == lo[order][:-1]) & (hi[order][1:] == hi[order][:-1])
+    first, second = order[:-1][same], order[1:][same]
+    t1, t2 = first // 3, second // 3
+    opp1, opp2 = (first % 3 + 2) % 3, (second % 3 + 2) % 3
+    c, d = t[t1, opp1], t[t2, opp2]
+    a, b = t[t1, first % 3], t[t1, (first % 3 + 1) % 3]
+    tie = np.abs(_angle(c, a, b) + _angle(d, a, b) - np.pi) < 1e-7
+    # A triangle in two tied quads (a plane's square grid has none) is left alone.
+    count = np.bincount(np.r_[t1[tie], t2[tie]], minlength=f)
+    tie &= (count[t1] == 1) & (count[t2] == 1)
+    ia, ib = ids[t1, first % 3], ids[t1, (first % 3 + 1) % 3]
+    ic, idd = ids[t1, opp1], ids[t2, opp2]
+    flip = tie & (np.minimum(ic, idd) < np.minimum(ia, ib))
+    t = t.copy()
+    t1, t2, a, b, c, d = t1[flip], t2[flip], a[flip], b[flip], c[flip], d[flip]
+    # The quad's boundary runs a, d, b, c: its other diagonal gives (c, a, d) and (d, b, c).
+    t[t1] = np.stack([c, a, d], axis=1)
+    t[t2] = np.stack([d, b, c], axis=1)
+    return t
+
+
+def _canonical_triangles(t: np.ndarray, quantum: float) -> np.ndarray:
+    """(f, 3, 3) triangles of one face in an order of their own: ties flipped one way, each starting at its least
+    corner (winding kept), sorted by their corners.
+
+    The same face read from two exports has the same points, but its triangles may come in another order and
+    its cocircular quads split along the other diagonal.
+    """
+    t = _flip_ties(t, _corner_ids(t, quantum))
+    ids = _corner_ids(t, quantum)
+    roll = (np.argmin(ids, axis=1)[:, None] + np.arange(3)) % 3
+    rows = np.arange(len(t))[:, None]
+    ids, t = ids[rows, roll], t[rows, roll]
+    return t[np.lexsort(ids.T[::-1])]
+
+
 def _collapsed(t: np.ndarray, eps: float) -> np.ndarray:
     """(f,) bool: triangles (f, 3, 3) with two corners within ``eps`` of each other."""
     d = [np.linalg.norm(t[:, i] - t[:, j], axis=1) for i, j in ((0, 1), (1, 2), (2, 0))]
@@ -104,10 +179,12 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
             raise InputError(f"faces selector {selector!r} is not a CadQuery selector ({exc}); try '>Z', '%PLANE' or 'not <Z'") from None
         if not chosen:
             raise InputError(f"faces selector {selector!r} selects no face of the part; try '>Z', '%PLANE' or 'not <Z'")
+    quantum = 1e-4 * tolerance
+    bodies = _in_order(bodies, quantum)
     tris, face_ids, body_ids, faces = [], [], [], []
     for b, body in enumerate(bodies):
         body.mesh(tolerance, angular_tolerance)
-        for face in body.Faces():
+        for face in _in_order(body.Faces(), quantum):
             verts, idx = face.tessellate(tolerance, angular_tolerance)
             if not idx:
                 continue
@@ -118,7 +195,7 @@ def tessellate(shapes: list, tolerance: float, angular_tolerance: float = 0.2, s
             t = t[~_collapsed(t, 1e-6 * tolerance)]
             if not len(t):
                 continue
-            tris.append(t)
+            tris.append(_canonical_triangles(t, quantum))
             face_ids.append(np.full(len(t), len(faces)))
             body_ids.append(np.full(len(t), b))
             faces.append(face)
