@@ -337,16 +337,19 @@ def test_hollow_core_warns_without_drain_holes(tmp_path, caplog):
     assert res.stl_check.cavities == 2  # the core and the lattice's space, both closed
 
 
-def test_a_pocketed_box_keeps_its_hollow_core_where_only_crowded_cells_are_left_out():
+def test_a_pocketed_box_keeps_its_hollow_core_where_only_crowded_cells_are_left_out(tmp_path):
     """Cells left out because their struts crowd (beside the pocket's rim) keep a layer that holds: the core spans them.
 
     Such a part had been refused with --core hollow, and --core solid or a smaller --offset named as the way on,
-    neither of which touched the crowding. The part is a file: CadQuery writes a shape's STEP entities in another
-    order in every process, and the mesh follows the order of the faces it reads (see tests/data/README.md).
+    neither of which touched the crowding. The part is exported here: CadQuery lists a shape's STEP entities in
+    another order in every process, and the lattice must not depend on it.
     """
-    from pathlib import Path
+    import cadquery as cq
 
-    step = Path(__file__).parent / "data" / "pocketed_box.step"
+    box = cq.Workplane("XY").box(60, 40, 25).edges("|Z").fillet(8).faces(">Z").workplane().rect(30, 18).cutBlind(-10)
+    box = box.faces(">Z").edges("not(<X or >X or <Y or >Y)").fillet(2)
+    step = tmp_path / "pocketed_box.step"
+    cq.exporters.export(box, str(step))
     cfg = Config(cell_size=6, offset=4, skin=T, core="hollow", drain_holes=2.0, stl_only=True)
     res = run(str(step), cfg, None, figures=False)
     assert res.report["lattice"]["elements_left_out_crowded"] > 0  # the case at hand

@@ -131,8 +131,12 @@ def is_disk(faces: np.ndarray) -> bool:
 
 PLANAR = np.radians(0.5)
 """Faces whose normals lie this close to their region's mean normal are its plane."""
-FLAT_SHARE = 0.8
-"""A region with holes counts as a plate when this share of its area is plane and the rest rolls off gently."""
+FLAT_SHARE = 0.6
+"""A region with holes counts as a plate when this share of its area is plane and the rest rolls off gently.
+
+A pocketed box's top round its pocket, with the halves of the 2 mm fillets along both its edges, is 73 % plane;
+at 80 % it was cut into two disks that reached down the pocket's walls, meshed as fans of slivers.
+"""
 ROLL_OFF = np.radians(60.0)
 """How far the rest may turn from the plane: the halves of the fillets along its edges and holes (up to 45 degrees)."""
 
