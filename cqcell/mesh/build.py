@@ -17,6 +17,7 @@ from ..surface.topology import Surface
 from .boundary import BoundaryNodes, _walk_chains, boundary_nodes, find_corners, on_surface_edge, partition_edges
 from .disc_patches import DiscSides, disc_constraints, disc_partition, find_discs
 from .ell_patches import EllSides, ell_constraints, ell_partition, find_ells
+from .frame_patches import FrameSides, find_frames, frame_partition
 from .grid import Patch, mesh_partition
 from .holes import HoledPlate, find_holed_plates, hole_counts, holed_plate_partition
 from .matching import BoundaryLines, match_boundaries, zip_cracks
@@ -242,6 +243,9 @@ def _patch_meshes(
     discs = find_discs(surface, parts, nodes, flattening, flat, skip | {ell.partition for ell in ells}) if with_ngons else []
     tapers = find_tapers(surface, parts, nodes, flattening, flat, skip)
     rings = find_rings(surface, parts, nodes, flattening, flat, skip)
+    # A frame may also be a plate with holes, whose boxes of cells a wide window leaves no room for.
+    frames = find_frames(surface, parts, nodes, flattening, flat, {ps.partition for ps in found} | {r.partition for r in rings})
+    framed = {fr.partition for fr in frames}
     areas = {ps.partition: float(surface.areas[parts.faces_of(ps.partition)].sum()) for ps in found}
 
     def counts_for(plates, ngons, ells=(), discs=(), tapers=(), rings=()):
@@ -269,15 +273,17 @@ def _patch_meshes(
         counts = counts_for([], []) if found else None
     if counts is not None:
         out.append(mesh_of(plates, [], counts))
-    # L-shapes, discs, tapers and rings tie their neighbours' counts as well: a second mesh, and the score chooses.
-    more_counts = counts_for(plates, [], ells, discs, tapers, rings) if ells or discs or tapers or rings else None
+    # L-shapes, discs, tapers, rings and frames tie their neighbours' counts as well: a second mesh, and the score chooses.
+    unframed = [pl for pl in plates if pl.outline.partition not in framed]
+    rows = [*rings, *frames]
+    more_counts = counts_for(unframed, [], ells, discs, tapers, rows) if ells or discs or tapers or rows else None
     if more_counts is None:
-        ells, discs, tapers, rings = [], [], [], []
+        ells, discs, tapers, rows = [], [], [], []
     else:
-        out.append(mesh_of(plates, [], more_counts, [*ells, *discs, *tapers, *rings]))
-    ngon_counts = counts_for(plates, ngons, ells, discs, tapers, rings) if ngons else None
+        out.append(mesh_of(unframed, [], more_counts, [*ells, *discs, *tapers, *rows]))
+    ngon_counts = counts_for(unframed, ngons, ells, discs, tapers, rows) if ngons else None
     if ngon_counts is not None:
-        out.append(mesh_of(plates, ngons, ngon_counts, [*ells, *discs, *tapers, *rings]))
+        out.append(mesh_of(unframed, ngons, ngon_counts, [*ells, *discs, *tapers, *rows]))
     return out
 
 
@@ -380,6 +386,8 @@ def _shared_mesh(
             patch = taper_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif isinstance(structured.get(p), RingSides):
             patch = ring_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
+        elif isinstance(structured.get(p), FrameSides):
+            patch = frame_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         elif p in structured:
             patch = coons_partition(surface, fids, nodes, structured[p], n_total, flat[p], L)
         if patch is None:

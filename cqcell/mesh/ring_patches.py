@@ -69,7 +69,7 @@ def _round(puv: np.ndarray, ring: np.ndarray) -> bool:
     return len(ring) >= 6 and turn.min() > -STRAIGHT and turn.max() <= max(PATCH_CORNER, EVEN_TURN * 2 * np.pi / len(ring))
 
 
-def _outer_inner(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def outer_inner(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The outer loop's nodes and flattened positions, then the inner loop's, of a two-loop partition ``flat``."""
     rings, puvs = loop_rings(surface, nodes, flat)
     o = 0 if abs(loop_area(puvs[0])) >= abs(loop_area(puvs[1])) else 1
@@ -89,7 +89,7 @@ def find_rings(
             flat[p] = flat_partition(surface, parts.faces_of(p), method)
         if len(flat[p][4]) != 2:
             continue
-        outer, outer_uv, inner, inner_uv = _outer_inner(surface, nodes, flat[p])
+        outer, outer_uv, inner, inner_uv = outer_inner(surface, nodes, flat[p])
         if not (_round(outer_uv, outer) and _round(inner_uv, inner)) or not MplPath(outer_uv).contains_points(inner_uv).all():
             continue
         chains = [ring_chains(outer, pair_chain), ring_chains(inner, pair_chain)]
@@ -112,7 +112,7 @@ def ring_partition(
     surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, ring: RingSides, first_new_node: int, flat: tuple, cell_size: float
 ) -> Patch | None:
     """Fill one annular partition with rows of quads, or None where its loops' counts do not fit (:attr:`RingSides.equal`) or a quad folds."""
-    outer, outer_uv, inner, inner_uv = _outer_inner(surface, nodes, flat)
+    outer, outer_uv, inner, inner_uv = outer_inner(surface, nodes, flat)
     if (len(outer) != len(inner)) if ring.equal else (len(outer) + len(inner)) % 2:
         return None
     orientation = np.sign(loop_area(outer_uv))
