@@ -472,6 +472,16 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         if not trial[1]["check"].ok:
             report["timings_s"]["stl_trim_attempt"] = report["timings_s"].pop("stl")  # the untrimmed mesh's time comes next
             trim, trial = _trim_failed(res, f"the trimmed mesh failed its checks ({trial[1]['check'].as_dict()})"), None
+    skinned_stl = None
+    if skinned is not None and len(skinned.holes):
+        # The skinned mesh before the B-rep: where the lattice closes a pocket of its space off, both get a drain hole more.
+        from .mesh_out.stl import lattice_mesh
+
+        if trial is None:
+            with _timed(report, "stl"):
+                trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
+        with _timed(report, "stl_skins"):
+            skinned, skinned_stl = skinned.drained(trial[0], float(np.median(layout.length)), cfg.segments)
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
 
@@ -545,8 +555,11 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         from .mesh_out.stl import check_mesh
 
         lattice_mesh_volume = check.volume
-        with _timed(report, "stl_skins"):
-            mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
+        if skinned_stl is not None and trial is not None:
+            mesh = skinned_stl
+        else:
+            with _timed(report, "stl_skins"):
+                mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
         check = check_mesh(mesh, pieces)
         if check.cavities and len(skinned.holes):
             log.warning(

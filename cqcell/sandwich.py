@@ -350,6 +350,35 @@ class Skinned:
             )
         return filled
 
+    def drained(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[Skinned, trimesh.Trimesh]:
+        """These skins with a drain hole more at the lowest point of each pocket of the free space that the holes miss, and their mesh (:meth:`mesh`).
+
+        The lattice's nodes and struts can close a pocket of the space off
+        from the rest, next to cells left out as solid (a plate's bolt holes:
+        four pockets), and the holes at the lowest points do not reach it.
+        The drills go down from each pocket's floor through every skin below.
+        Without drain holes asked for, nothing is added.
+        """
+        from .mesh_out.stl import cavity_floors
+
+        mesh = self.mesh(lattice, length, segments)
+        if not len(self.holes):
+            return self, mesh
+        floors = cavity_floors(mesh)
+        if not len(floors):
+            return self, mesh
+        # The drill reaches from the highest start down past the part's bottom.
+        top = float(self.holes[:, 2].max())
+        more = dataclasses_replace(
+            self, holes=np.vstack([self.holes, floors]), length=self.length + max(0.0, float(floors[:, 2].max()) - top)
+        )
+        log.warning(
+            "drilled %d drain hole(s) more, one at the floor of each pocket of the lattice's space that the lattice closes off "
+            "from the rest (next to cells left out as solid), so that powder or resin escapes there too",
+            len(floors),
+        )
+        return more, more.mesh(lattice, length, segments)
+
     def part_volume(self) -> float:
         """The closed part's volume: its CAD solids' where the skin keeps their faces, else its mesh's."""
         if self.cad_part is not None:

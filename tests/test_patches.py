@@ -120,6 +120,8 @@ def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(t
     m = build_surface_mesh(s, None, 5.0, cfg.angle_criterion, mesher=Mesher.PATCHES)
     for mesh in (grid, m):
         assert not any(mesh.conformity().values())
+    caps = np.unique(m.partitions.labels[flat_z])  # merging small partitions renumbers them
+    assert len(caps) == 2
     on_caps = [np.isin(m.quad_partition, caps).sum(), np.isin(m.tri_partition, caps).sum()]
     assert on_caps[0] / sum(on_caps) >= 0.9  # the target where L is near the hole diameter
     assert len(m.quads) / m.n_elements >= 0.9

@@ -422,3 +422,21 @@ def test_a_cad_part_inside_its_skin_is_one_part_that_admesh_leaves_alone(tmp_pat
     assert fields["Number of parts"] == "1"
     for name in ("Edges fixed", "Facets removed", "Facets added", "Facets reversed", "Backwards edges", "Normals fixed"):
         assert fields[name] == "0", name
+
+
+def test_cavity_floors_are_the_lowest_points_of_the_voids():
+    import trimesh
+
+    from cqcell.mesh_out.stl import cavity_floors
+
+    outer = trimesh.creation.box((10, 10, 10))
+    voids = [trimesh.creation.icosphere(2, 1.0), trimesh.creation.box((2, 2, 2))]
+    voids[0].apply_translation((2, 2, -1))
+    voids[1].apply_translation((-2, -2, 3))
+    for v in voids:
+        v.invert()  # wound inwards: a void in the solid
+    mesh = trimesh.util.concatenate([outer, *voids])
+    got = cavity_floors(mesh)
+    assert len(got) == 2
+    assert sorted(got[:, 2].round(6).tolist()) == [-2.0, 2.0]
+    assert len(cavity_floors(outer)) == 0

@@ -225,6 +225,21 @@ def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> 
     return _without_shells(v, f, shell, inward), float(extent.max()), len(starts)
 
 
+def cavity_floors(mesh: trimesh.Trimesh) -> np.ndarray:
+    """(k, 3) float: the lowest vertex (least z) of each shell wound inwards: one per void the mesh encloses."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    shell, signed = _shells(v, f)
+    enclosed = np.bincount(shell, weights=signed, minlength=len(v))
+    sel = np.flatnonzero(enclosed[shell] < 0)
+    if not len(sel):
+        return np.zeros((0, 3))
+    corner = f[sel, np.argmin(v[f[sel], 2], axis=1)]  # each face's lowest corner
+    order = np.lexsort((v[corner, 2], shell[sel]))  # by shell, lowest first
+    first = np.r_[True, shell[sel][order][1:] != shell[sel][order][:-1]]
+    return v[corner[order][first]]
+
+
 def _without_shells(v: np.ndarray, f: np.ndarray, shell: np.ndarray, drop: np.ndarray) -> trimesh.Trimesh:
     """The mesh of the faces (f, 3) whose shell (``shell``, (f,) int, from :func:`_shells`) is not in ``drop`` (bool, by shell), without unused vertices."""
     keep = f[~drop[shell]]
