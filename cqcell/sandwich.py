@@ -330,14 +330,14 @@ class Skinned:
         )
 
     def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> trimesh.Trimesh:
-        """The lattice mesh with its skins, float32-safe, without sliver voids.
+        """The lattice mesh with its skins, float32-safe, without sliver voids or loose crumbs.
 
         Where the lattice's space reaches into a part's corners and edges,
         the union can leave slivers of it closed off from the rest: voids of
         a few triangles and next to no volume, each a part of its own to a
         slicer. They are filled; a closed space the size of a cell is not.
         """
-        from .mesh_out.stl import clean_mesh, without_cavity_shells
+        from .mesh_out.stl import check_mesh, clean_mesh, without_cavity_shells, without_strays
 
         mesh = clean_mesh(skinned_mesh(lattice, self, segments), length)
         filled, largest, voids = without_cavity_shells(mesh, SLIVER_VOID * length**3)
@@ -348,7 +348,14 @@ class Skinned:
                 voids,
                 largest,
             )
-        return filled
+        # The union with the part can part a crumb of a strut from the rest where it grazes a skin's face: it would print loose.
+        kept, _, _, loose = without_strays(filled, check_mesh(filled, self.bodies), self.bodies, length, True)
+        if loose:
+            log.warning(
+                "left out %d loose crumb(s) of the lattice that the skins' union parted from it (each under a thousandth of a strut length cubed)",
+                loose,
+            )
+        return kept
 
     def drained(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[Skinned, trimesh.Trimesh]:
         """These skins with a drain hole more at the lowest point of each pocket of the free space that the holes miss, and their mesh (:meth:`mesh`).

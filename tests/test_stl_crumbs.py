@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from cqcell.mesh_out.stl import _without_strays, check_mesh
+from cqcell.mesh_out.stl import check_mesh, without_strays
 
 
 def test_shells_of_no_volume_go_and_a_small_body_stays():
@@ -17,12 +17,12 @@ def test_shells_of_no_volume_go_and_a_small_body_stays():
     mesh = trimesh.util.concatenate([cube, crumb, void])
     before = check_mesh(mesh)
     assert before.bodies == 2 and before.cavities == 1 and not before.ok
-    kept, after, count, loose = _without_strays(mesh, before, 1, 1.0, trimmed=False)
+    kept, after, count, loose = without_strays(mesh, before, 1, 1.0, trimmed=False)
     assert count == 2 and loose == 0 and after.ok and after.bodies == 1 and after.cavities == 0
     assert np.isclose(kept.volume, 1.0, rtol=0, atol=1e-12) and len(kept.faces) == len(cube.faces)
     with_speck = trimesh.util.concatenate([cube, speck])
     check = check_mesh(with_speck)
-    same, again, none, loose = _without_strays(with_speck, check, 1, 1.0, trimmed=False)
+    same, again, none, loose = without_strays(with_speck, check, 1, 1.0, trimmed=False)
     assert none == 0 and loose == 0 and same is with_speck and again.bodies == 2
 
 
@@ -32,8 +32,8 @@ def test_a_trimmed_mesh_loses_its_small_loose_pieces_only():
     piece = trimesh.creation.box(bounds=[[5, 0, 0], [5.2, 0.2, 0.2]])  # 8e-3: over it
     mesh = trimesh.util.concatenate([cube, sliver])
     check = check_mesh(mesh)
-    kept, after, crumbs, loose = _without_strays(mesh, check, 1, 1.0, trimmed=True)
+    kept, after, crumbs, loose = without_strays(mesh, check, 1, 1.0, trimmed=True)
     assert (crumbs, loose) == (0, 1) and after.ok and np.isclose(kept.volume, 1.0)
-    assert _without_strays(mesh, check, 1, 1.0, trimmed=False)[3] == 0  # untrimmed, a small piece is material
+    assert without_strays(mesh, check, 1, 1.0, trimmed=False)[3] == 0  # untrimmed, a small piece is material
     both = trimesh.util.concatenate([cube, sliver, piece])
-    assert _without_strays(both, check_mesh(both), 1, 1.0, trimmed=True)[3] == 0  # one extra too large: none go
+    assert without_strays(both, check_mesh(both), 1, 1.0, trimmed=True)[3] == 0  # one extra too large: none go

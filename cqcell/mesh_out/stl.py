@@ -100,7 +100,7 @@ def lattice_mesh(
             v, f = _float32_safe(v, f, length)
             mesh = trimesh.Trimesh(v, f, process=False)
             check = check_mesh(mesh, bodies)
-        mesh, check, info["crumbs_removed"], info["loose_removed"] = _without_strays(mesh, check, bodies, length, trim is not None)
+        mesh, check, info["crumbs_removed"], info["loose_removed"] = without_strays(mesh, check, bodies, length, trim is not None)
         if check.ok:
             return _filled(mesh, check, bodies, {"method": "stitched"} | info)
         reason = f"its check failed ({check.as_dict()})"
@@ -109,7 +109,7 @@ def lattice_mesh(
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
     mesh = clean_mesh(man, length)
-    mesh, check, crumbs, loose = _without_strays(mesh, check_mesh(mesh, bodies), bodies, length, trim is not None)
+    mesh, check, crumbs, loose = without_strays(mesh, check_mesh(mesh, bodies), bodies, length, trim is not None)
     return _filled(
         mesh, check, bodies, {"method": "batch union", "stitch_failure": reason, "crumbs_removed": crumbs, "loose_removed": loose}
     )
@@ -121,7 +121,7 @@ CRUMB = 1e-9
 LOOSE = 1e-3
 
 
-def _without_strays(
+def without_strays(
     mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float, trimmed: bool
 ) -> tuple[trimesh.Trimesh, MeshCheck, int, int]:
     """The mesh without crumbs and, when ``trimmed``, without loose pieces; checked again; and how many of each went.
