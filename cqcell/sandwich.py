@@ -337,25 +337,37 @@ class Skinned:
         a few triangles and next to no volume, each a part of its own to a
         slicer. They are filled; a closed space the size of a cell is not.
         """
+        mesh, notes = self._mesh(lattice, length, segments)
+        for note in notes:
+            log.warning(*note)
+        return mesh
+
+    def _mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[trimesh.Trimesh, list[tuple]]:
+        """:meth:`mesh`, and its warnings as logging arguments, unlogged."""
         from .mesh_out.stl import check_mesh, clean_mesh, without_cavity_shells, without_strays
 
         mesh = clean_mesh(skinned_mesh(lattice, self, segments), length)
         filled, largest, voids = without_cavity_shells(mesh, SLIVER_VOID * length**3)
+        notes = []
         if voids:
-            log.warning(
-                "filled %d sliver void(s) of the lattice's space, of up to %.3g across, that the skins closed off in the "
-                "part's corners and edges, so that no powder or resin is trapped there",
-                voids,
-                largest,
+            notes.append(
+                (
+                    "filled %d sliver void(s) of the lattice's space, of up to %.3g across, that the skins closed off in the "
+                    "part's corners and edges, so that no powder or resin is trapped there",
+                    voids,
+                    largest,
+                )
             )
         # The union with the part can part a crumb of a strut from the rest where it grazes a skin's face: it would print loose.
         kept, _, _, loose = without_strays(filled, check_mesh(filled, self.bodies), self.bodies, length, True)
         if loose:
-            log.warning(
-                "left out %d loose crumb(s) of the lattice that the skins' union parted from it (each under a thousandth of a strut length cubed)",
-                loose,
+            notes.append(
+                (
+                    "left out %d loose crumb(s) of the lattice that the skins' union parted from it (each under a thousandth of a strut length cubed)",
+                    loose,
+                )
             )
-        return kept
+        return kept, notes
 
     def drained(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[Skinned, trimesh.Trimesh]:
         """These skins with a drain hole more at the lowest point of each pocket of the free space that the holes miss, and their mesh (:meth:`mesh`).
@@ -368,11 +380,13 @@ class Skinned:
         """
         from .mesh_out.stl import cavity_floors
 
-        mesh = self.mesh(lattice, length, segments)
         if not len(self.holes):
-            return self, mesh
+            return self, self.mesh(lattice, length, segments)
+        mesh, notes = self._mesh(lattice, length, segments)
         floors = cavity_floors(mesh)
         if not len(floors):
+            for note in notes:
+                log.warning(*note)
             return self, mesh
         # The drill reaches from the highest start down past the part's bottom.
         top = float(self.holes[:, 2].max())
