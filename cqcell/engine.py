@@ -455,10 +455,16 @@ def _peak_rss_mb() -> float:
 
 
 def _result(fut, timeout: float | None = None):
-    """A task's result; a worker that died (out of memory, killed) becomes a :class:`CadError`."""
+    """A task's result; a worker that died (out of memory, killed) becomes a :class:`CadError`.
+
+    A worker that dies holding data scattered to it cancels the tasks that take it: the scheduler cannot send
+    it again. That is the same death, seen from the task.
+    """
+    from concurrent.futures import CancelledError
+
     from distributed import KilledWorker
 
     try:
         return fut.result(timeout=timeout)
-    except KilledWorker as exc:
-        raise CadError(f"a dask worker died while running {fut.key} ({exc}); it may have run out of memory") from None
+    except (KilledWorker, CancelledError) as exc:
+        raise CadError(f"a dask worker died while running {fut.key} ({type(exc).__name__}: {exc}); it may have run out of memory") from None
