@@ -23,17 +23,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from matplotlib.path import Path as MplPath
 
 from ..config import Flattening
 from ..surface.topology import Surface
 from .boundary import BoundaryNodes
-from .grid import Patch, flat_partition
+from .grid import Patch
 from .optimise import optimise_quads
 from .partition import Partitions
-from .patches import STRAIGHT, chain_of_pairs, lift_patch, ring_chains, turns
+from .patches import STRAIGHT, lift_patch, turns
 from .quality import loop_area, polygon_areas
-from .ring_patches import EQUAL_TAPER, outer_inner
+from .ring_patches import LoopPair, clockwise_loops, loop_pairs
 from .taper_patches import row_counts, row_widths, strip_quads, taper_nodes
 
 CORNER_SLACK = 2
@@ -41,22 +40,8 @@ CORNER_SLACK = 2
 
 
 @dataclass(frozen=True)
-class FrameSides:
-    """One frame: a partition round one hole, both loops four-sided.
-
-    Attributes
-    ----------
-    partition : int
-    outer, inner : tuple of int
-        The boundary lines along each loop.
-    equal : bool
-        Both loops take one count (no wedges); else their counts sum to an even number.
-    """
-
-    partition: int
-    outer: tuple[int, ...]
-    inner: tuple[int, ...]
-    equal: bool
+class FrameSides(LoopPair):
+    """A frame: both loops turn one way and are four-sided (:func:`find_frames`)."""
 
 
 def frame_axes(loops: list[np.ndarray]) -> np.ndarray:
@@ -89,34 +74,21 @@ def quarter_corners(puv: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.n
     return at, q[at]
 
 
+def _four_sided(outer_uv: np.ndarray, outer: np.ndarray, inner_uv: np.ndarray, inner: np.ndarray) -> bool:
+    """Both loops of four nodes or more, turning one way, with four quarters of edge directions each."""
+    if min(len(outer), len(inner)) < 4:
+        return False
+    if any((turns(x) * np.sign(loop_area(x))).min() <= -STRAIGHT for x in (outer_uv, inner_uv)):
+        return False  # a loop that turns back (an L-shaped hole) has more than four sides
+    axes = frame_axes([outer_uv, inner_uv])
+    return quarter_corners(outer_uv, axes) is not None and quarter_corners(inner_uv, axes) is not None
+
+
 def find_frames(
     surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip: set[int]
 ) -> list[FrameSides]:
-    """The partitions round one hole whose two loops both turn one way and have four sides (none in ``skip``; ``flat`` as in :func:`~cqcell.mesh.patches.single_loops`)."""
-    pair_chain = chain_of_pairs(nodes)
-    found = []
-    for p in range(parts.count):
-        if p in skip:
-            continue
-        if p not in flat:
-            flat[p] = flat_partition(surface, parts.faces_of(p), method)
-        if len(flat[p][4]) != 2:
-            continue
-        outer, outer_uv, inner, inner_uv = outer_inner(surface, nodes, flat[p])
-        if min(len(outer), len(inner)) < 4 or not MplPath(outer_uv).contains_points(inner_uv).all():
-            continue
-        if any((turns(x) * np.sign(loop_area(x))).min() <= -STRAIGHT for x in (outer_uv, inner_uv)):
-            continue  # a loop that turns back (an L-shaped hole) has more than four sides
-        axes = frame_axes([outer_uv, inner_uv])
-        if quarter_corners(outer_uv, axes) is None or quarter_corners(inner_uv, axes) is None:
-            continue
-        chains = [ring_chains(outer, pair_chain), ring_chains(inner, pair_chain)]
-        if any(None in c for c in chains):
-            continue
-        lines = [tuple(sorted(set(c))) for c in chains]
-        lengths = [float(nodes.chain_lengths[list(ln)].sum()) for ln in lines]
-        found.append(FrameSides(p, lines[0], lines[1], max(lengths) <= EQUAL_TAPER * min(lengths)))
-    return found
+    """The partitions round one hole whose two loops both turn one way and have four sides (as :func:`~cqcell.mesh.ring_patches.loop_pairs`)."""
+    return loop_pairs(surface, parts, nodes, method, flat, skip, _four_sided, FrameSides)
 
 
 def _inner_corners(outer_at: np.ndarray, inner_at: np.ndarray, n_outer: int, n_inner: int, equal: bool) -> np.ndarray | None:
@@ -191,16 +163,10 @@ def frame_partition(
     surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, frame: FrameSides, first_new_node: int, flat: tuple, cell_size: float
 ) -> Patch | None:
     """Fill one frame with four tapering pieces, or None where its loops' counts do not fit or a quad folds."""
-    outer, outer_uv, inner, inner_uv = outer_inner(surface, nodes, flat)
+    outer, outer_uv, inner, inner_uv, orientation = clockwise_loops(surface, nodes, flat)
     n_o, n_i = len(outer), len(inner)
     if frame.equal and n_o != n_i:
         return None
-    orientation = np.sign(loop_area(outer_uv))
-    # Both loops clockwise in the flattened plane: along a row, outwards is then to the left, as in a tapering patch.
-    if orientation > 0:
-        outer, outer_uv = outer[::-1], outer_uv[::-1]
-    if loop_area(inner_uv) > 0:
-        inner, inner_uv = inner[::-1], inner_uv[::-1]
     axes = frame_axes([outer_uv, inner_uv])
     got_o, got_i = quarter_corners(outer_uv, axes), quarter_corners(inner_uv, axes)
     if got_o is None or got_i is None:

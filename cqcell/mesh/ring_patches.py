@@ -41,8 +41,8 @@ EVEN_TURN = 1.6
 
 
 @dataclass(frozen=True)
-class RingSides:
-    """One annular partition.
+class LoopPair:
+    """A partition with two boundary loops, one inside the other.
 
     Attributes
     ----------
@@ -59,6 +59,11 @@ class RingSides:
     equal: bool
 
 
+@dataclass(frozen=True)
+class RingSides(LoopPair):
+    """An annular partition: both loops round (:func:`find_rings`)."""
+
+
 def _round(puv: np.ndarray, ring: np.ndarray) -> bool:
     """True when a loop (k, 2) turns one way everywhere and by no corner, like a circle or a rounded outline.
 
@@ -69,17 +74,35 @@ def _round(puv: np.ndarray, ring: np.ndarray) -> bool:
     return len(ring) >= 6 and turn.min() > -STRAIGHT and turn.max() <= max(PATCH_CORNER, EVEN_TURN * 2 * np.pi / len(ring))
 
 
-def outer_inner(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _outer_inner(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The outer loop's nodes and flattened positions, then the inner loop's, of a two-loop partition ``flat``."""
     rings, puvs = loop_rings(surface, nodes, flat)
     o = 0 if abs(loop_area(puvs[0])) >= abs(loop_area(puvs[1])) else 1
     return rings[o], puvs[o], rings[1 - o], puvs[1 - o]
 
 
-def find_rings(
-    surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip: set[int]
-) -> list[RingSides]:
-    """The partitions with two round boundary loops, the inner one inside the outer (none in ``skip``; ``flat`` as in :func:`~cqcell.mesh.patches.single_loops`)."""
+def clockwise_loops(surface: Surface, nodes: BoundaryNodes, flat: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """:func:`_outer_inner`, both loops turned clockwise in the flattened plane, and the outer loop's own winding (sign).
+
+    Clockwise, outwards is to the left along a row, as in a tapering patch; the winding gives the fill's quads theirs.
+    """
+    outer, outer_uv, inner, inner_uv = _outer_inner(surface, nodes, flat)
+    orientation = float(np.sign(loop_area(outer_uv)))
+    if orientation > 0:
+        outer, outer_uv = outer[::-1], outer_uv[::-1]
+    if loop_area(inner_uv) > 0:
+        inner, inner_uv = inner[::-1], inner_uv[::-1]
+    return outer, outer_uv, inner, inner_uv, orientation
+
+
+def loop_pairs(
+    surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip: set[int], shaped, kind: type
+) -> list:
+    """The partitions (none in ``skip``) with two boundary loops on boundary lines, the inner inside the outer, as ``kind`` (a :class:`LoopPair`).
+
+    ``shaped(outer_uv, outer, inner_uv, inner)`` says whether the flattened loops have the shape ``kind`` fills;
+    ``flat`` is the cache of :func:`~cqcell.mesh.patches.single_loops`.
+    """
     pair_chain = chain_of_pairs(nodes)
     found = []
     for p in range(parts.count):
@@ -89,20 +112,27 @@ def find_rings(
             flat[p] = flat_partition(surface, parts.faces_of(p), method)
         if len(flat[p][4]) != 2:
             continue
-        outer, outer_uv, inner, inner_uv = outer_inner(surface, nodes, flat[p])
-        if not (_round(outer_uv, outer) and _round(inner_uv, inner)) or not MplPath(outer_uv).contains_points(inner_uv).all():
+        outer, outer_uv, inner, inner_uv = _outer_inner(surface, nodes, flat[p])
+        if not shaped(outer_uv, outer, inner_uv, inner) or not MplPath(outer_uv).contains_points(inner_uv).all():
             continue
         chains = [ring_chains(outer, pair_chain), ring_chains(inner, pair_chain)]
         if any(None in c for c in chains):
             continue
         lines = [tuple(sorted(set(c))) for c in chains]
         lengths = [float(nodes.chain_lengths[list(ln)].sum()) for ln in lines]
-        found.append(RingSides(p, lines[0], lines[1], lengths[0] <= EQUAL_TAPER * lengths[1]))
+        found.append(kind(p, lines[0], lines[1], lengths[0] <= EQUAL_TAPER * lengths[1]))
     return found
 
 
-def ring_constraints(rings: list[RingSides]) -> tuple[list[tuple[list[int], list[int]]], list[list[int]]]:
-    """The interval equalities (outer loop against inner) of the rings with one count, and the even sums of the others' two loops."""
+def find_rings(
+    surface: Surface, parts: Partitions, nodes: BoundaryNodes, method: Flattening, flat: dict, skip: set[int]
+) -> list[RingSides]:
+    """The partitions with two round boundary loops, the inner one inside the outer (as :func:`loop_pairs`)."""
+    return loop_pairs(surface, parts, nodes, method, flat, skip, lambda ouv, o, iuv, i: _round(ouv, o) and _round(iuv, i), RingSides)
+
+
+def ring_constraints(rings: list[LoopPair]) -> tuple[list[tuple[list[int], list[int]]], list[list[int]]]:
+    """The interval equalities (outer loop against inner) of the rings (or frames) with one count, and the even sums of the others' two loops."""
     equal = [(list(r.outer), list(r.inner)) for r in rings if r.equal]
     even = [list(r.outer) + list(r.inner) for r in rings if not r.equal]
     return equal, even
@@ -112,15 +142,9 @@ def ring_partition(
     surface: Surface, face_ids: np.ndarray, nodes: BoundaryNodes, ring: RingSides, first_new_node: int, flat: tuple, cell_size: float
 ) -> Patch | None:
     """Fill one annular partition with rows of quads, or None where its loops' counts do not fit (:attr:`RingSides.equal`) or a quad folds."""
-    outer, outer_uv, inner, inner_uv = outer_inner(surface, nodes, flat)
+    outer, outer_uv, inner, inner_uv, orientation = clockwise_loops(surface, nodes, flat)
     if (len(outer) != len(inner)) if ring.equal else (len(outer) + len(inner)) % 2:
         return None
-    orientation = np.sign(loop_area(outer_uv))
-    # Both loops clockwise in the flattened plane: along a row, outwards is then to the left, as in a tapering patch.
-    if orientation > 0:
-        outer, outer_uv = outer[::-1], outer_uv[::-1]
-    if loop_area(inner_uv) > 0:
-        inner, inner_uv = inner[::-1], inner_uv[::-1]
     # The cut runs from inner node 0 to the outer node nearest the same direction from the inner loop's middle.
     centre = inner_uv.mean(axis=0)
     toward = (inner_uv[0] - centre) / np.linalg.norm(inner_uv[0] - centre)
