@@ -94,8 +94,8 @@ def _angle(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.einsum("ij,ij->i", u, v))
 
 
-def _flip_ties(t: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """Triangles (f, 3, 3) whose cocircular quads take the diagonal at their least corner.
+def _flip_ties(t: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles (f, 3, 3) whose cocircular quads take the diagonal at their least corner, and their corner ids (f, 3) likewise.
 
     A mesher's Delaunay test cannot choose between the diagonals of four cocircular points (a cylinder's or a
     torus's grid cell), so it takes whichever comes first; this rule takes the same one for any input order.
@@ -117,12 +117,14 @@ def _flip_ties(t: np.ndarray, ids: np.ndarray) -> np.ndarray:
     ia, ib = ids[t1, first % 3], ids[t1, (first % 3 + 1) % 3]
     ic, idd = ids[t1, opp1], ids[t2, opp2]
     flip = tie & (np.minimum(ic, idd) < np.minimum(ia, ib))
-    t = t.copy()
-    t1, t2, a, b, c, d = t1[flip], t2[flip], a[flip], b[flip], c[flip], d[flip]
+    t, ids = t.copy(), ids.copy()
+    t1, t2 = t1[flip], t2[flip]
     # The quad's boundary runs a, d, b, c: its other diagonal gives (c, a, d) and (d, b, c).
-    t[t1] = np.stack([c, a, d], axis=1)
-    t[t2] = np.stack([d, b, c], axis=1)
-    return t
+    for x, (pa, pb, pc, pd) in ((t, (a, b, c, d)), (ids, (ia, ib, ic, idd))):
+        pa, pb, pc, pd = pa[flip], pb[flip], pc[flip], pd[flip]
+        x[t1] = np.stack([pc, pa, pd], axis=1)
+        x[t2] = np.stack([pd, pb, pc], axis=1)
+    return t, ids
 
 
 def _canonical_triangles(t: np.ndarray, quantum: float) -> np.ndarray:
@@ -132,8 +134,7 @@ def _canonical_triangles(t: np.ndarray, quantum: float) -> np.ndarray:
     The same face read from two exports has the same points, but its triangles may come in another order and
     its cocircular quads split along the other diagonal.
     """
-    t = _flip_ties(t, _corner_ids(t, quantum))
-    ids = _corner_ids(t, quantum)
+    t, ids = _flip_ties(t, _corner_ids(t, quantum))
     roll = (np.argmin(ids, axis=1)[:, None] + np.arange(3)) % 3
     rows = np.arange(len(t))[:, None]
     ids, t = ids[rows, roll], t[rows, roll]
