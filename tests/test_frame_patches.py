@@ -78,7 +78,7 @@ def _frame_face(tmp_path, hole: tuple[float, float, float]):
 
 
 @pytest.mark.parametrize("L", [4.0, 6.0])
-def test_a_flat_frame_is_one_partition_filled_as_four_pieces(tmp_path, L):
+def test_a_flat_frame_is_one_partition_filled_as_four_pieces(tmp_path, monkeypatch, L):
     """The grid mesher gave this frame 46 % triangles at L = 4 and 75 % at L = 6."""
     from cqcell.config import Config, Mesher
     from cqcell.inputs import prepare
@@ -94,12 +94,8 @@ def test_a_flat_frame_is_one_partition_filled_as_four_pieces(tmp_path, L):
         filled.append(patch)
         return patch
 
-    original = build.frame_partition
-    build.frame_partition = spy
-    try:
-        m = build.build_surface_mesh(s, None, L, cfg.angle_criterion, mesher=Mesher.PATCHES)
-    finally:
-        build.frame_partition = original
+    monkeypatch.setattr(build, "frame_partition", spy)
+    m = build.build_surface_mesh(s, None, L, cfg.angle_criterion, mesher=Mesher.PATCHES)
     assert filled and filled[0] is not None
     patch = filled[0]
     assert len(patch.tris) == 0 and len(patch.quads) > 0

@@ -35,10 +35,8 @@ def test_a_cylinder_grid_split_either_way_comes_out_the_same():
     second = _canonical_triangles(_cylinder_grid(rng, rng.random((8, 4)) < 0.5), 1e-9)
     np.testing.assert_array_equal(first, second)
     # Still the same surface, wound the same way (outwards, as built).
-    centre = first.mean(axis=1)
-    assert (np.einsum("ij,ij->i", _normal(first), centre * [1, 1, 0]) < 0).all() or (
-        np.einsum("ij,ij->i", _normal(first), centre * [1, 1, 0]) > 0
-    ).all()
+    outwards = np.sign(np.einsum("ij,ij->i", _normal(first), first.mean(axis=1) * [1, 1, 0]))
+    assert abs(outwards.sum()) == len(first)
     area = np.linalg.norm(np.cross(first[:, 1] - first[:, 0], first[:, 2] - first[:, 0]), axis=1).sum() / 2
     assert area == pytest.approx(2.0 * 8 * 2 * np.sin(np.pi / 16), rel=1e-12)
 
