@@ -473,7 +473,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             report["timings_s"]["stl_trim_attempt"] = report["timings_s"].pop("stl")  # the untrimmed mesh's time comes next
             trim, trial = _trim_failed(res, f"the trimmed mesh failed its checks ({trial[1]['check'].as_dict()})"), None
     skinned_stl = None
-    if skinned is not None and len(skinned.holes):
+    if skinned is not None:
         # The skinned mesh before the B-rep: where the lattice closes a pocket of its space off, both get a drain hole more.
         from .mesh_out.stl import lattice_mesh
 
