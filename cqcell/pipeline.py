@@ -481,7 +481,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             with _timed(report, "stl"):
                 trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
         with _timed(report, "stl_skins"):
-            skinned, skinned_stl = skinned.drained(trial[0], float(np.median(layout.length)), cfg.segments)
+            skinned, skinned_stl, skinned_check = skinned.drained(trial[0], float(np.median(layout.length)), cfg.segments)
     if not cfg.stl_only:
         from .cad.fuse import fuse_lattice
 
@@ -552,15 +552,12 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         )
     report["lattice"]["relative_density_measured"] = check.volume / report["lattice"]["cell_volume"]
     if skinned is not None:
-        from .mesh_out.stl import check_mesh
-
         lattice_mesh_volume = check.volume
         if skinned_stl is not None and trial is not None:
-            mesh = skinned_stl
+            mesh, check = skinned_stl, skinned_check
         else:
             with _timed(report, "stl_skins"):
-                mesh = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
-        check = check_mesh(mesh, pieces)
+                mesh, check = skinned.mesh(mesh, float(np.median(layout.length)), cfg.segments)
         if check.cavities and len(skinned.holes):
             log.warning(
                 "%d closed pocket(s) of the lattice's space are cut off from the rest, where the drain holes do not reach; "

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from dataclasses import replace as dataclasses_replace
+from typing import TYPE_CHECKING
 
 import manifold3d as m3
 import numpy as np
@@ -23,6 +24,9 @@ from .skin import Refined, SkinPlan, drain_points, plan, refine, skin_frames, sk
 from .surface.distance import depth_inside
 from .truss.graph import LatticeGraph
 from .truss.hubs import hub_layout
+
+if TYPE_CHECKING:
+    from .mesh_out.stl import MeshCheck
 
 log = logging.getLogger(__name__)
 
@@ -329,20 +333,20 @@ class Skinned:
             inner=None if self.inner is None else convert(self.inner),
         )
 
-    def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> trimesh.Trimesh:
-        """The lattice mesh with its skins, float32-safe, without sliver voids or loose crumbs.
+    def mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[trimesh.Trimesh, MeshCheck]:
+        """The lattice mesh with its skins, float32-safe, without sliver voids or loose crumbs, and its check.
 
         Where the lattice's space reaches into a part's corners and edges,
         the union can leave slivers of it closed off from the rest: voids of
         a few triangles and next to no volume, each a part of its own to a
         slicer. They are filled; a closed space the size of a cell is not.
         """
-        mesh, notes = self._mesh(lattice, length, segments)
+        mesh, check, notes = self._mesh(lattice, length, segments)
         for note in notes:
             log.warning(*note)
-        return mesh
+        return mesh, check
 
-    def _mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[trimesh.Trimesh, list[tuple]]:
+    def _mesh(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[trimesh.Trimesh, MeshCheck, list[tuple]]:
         """:meth:`mesh`, and its warnings as logging arguments, unlogged."""
         from .mesh_out.stl import check_mesh, clean_mesh, without_cavity_shells, without_strays
 
@@ -359,7 +363,7 @@ class Skinned:
                 )
             )
         # The union with the part can part a crumb of a strut from the rest where it grazes a skin's face: it would print loose.
-        kept, _, _, loose = without_strays(filled, check_mesh(filled, self.bodies), self.bodies, length, True)
+        kept, check, _, loose = without_strays(filled, check_mesh(filled, self.bodies), self.bodies, length, True)
         if loose:
             notes.append(
                 (
@@ -367,10 +371,10 @@ class Skinned:
                     loose,
                 )
             )
-        return kept, notes
+        return kept, check, notes
 
-    def drained(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[Skinned, trimesh.Trimesh]:
-        """These skins with a drain hole more at the lowest point of each pocket of the free space that the holes miss, and their mesh (:meth:`mesh`).
+    def drained(self, lattice: trimesh.Trimesh, length: float, segments: int) -> tuple[Skinned, trimesh.Trimesh, MeshCheck]:
+        """These skins with a drain hole more at the lowest point of each pocket of the free space that the holes miss, and their mesh and its check (:meth:`mesh`).
 
         The lattice's nodes and struts can close a pocket of the space off
         from the rest, next to cells left out as solid (a plate's bolt holes:
@@ -381,13 +385,13 @@ class Skinned:
         from .mesh_out.stl import cavity_floors
 
         if not len(self.holes):
-            return self, self.mesh(lattice, length, segments)
-        mesh, notes = self._mesh(lattice, length, segments)
-        floors = cavity_floors(mesh)
-        if not len(floors):
+            return self, *self.mesh(lattice, length, segments)
+        mesh, check, notes = self._mesh(lattice, length, segments)
+        if not check.cavities:
             for note in notes:
                 log.warning(*note)
-            return self, mesh
+            return self, mesh, check
+        floors = cavity_floors(mesh)
         # The drill reaches from the highest start down past the part's bottom.
         top = float(self.holes[:, 2].max())
         more = dataclasses_replace(
@@ -398,7 +402,7 @@ class Skinned:
             "from the rest (next to cells left out as solid), so that powder or resin escapes there too",
             len(floors),
         )
-        return more, more.mesh(lattice, length, segments)
+        return more, *more.mesh(lattice, length, segments)
 
     def part_volume(self) -> float:
         """The closed part's volume: its CAD solids' where the skin keeps their faces, else its mesh's."""
