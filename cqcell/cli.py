@@ -477,8 +477,22 @@ def main(argv: list[str] | None = None) -> int:
         print("error: out of memory; use a larger --cell-size or --sample-length", file=sys.stderr)
         return 2
     except Exception as exc:  # noqa: BLE001 - last line of defence: one line, exit 1
+        if _interrupted(exc):
+            print("error: interrupted; no output was written", file=sys.stderr)
+            return 130
         print(f"error: internal failure ({type(exc).__name__}: {exc}); please report it with the input", file=sys.stderr)
         return 1
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether a Ctrl-C caused ``exc``: one in the middle of importing an extension module is its "initialization failed"."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 if __name__ == "__main__":

@@ -143,6 +143,11 @@ class Engine:
             for cluster in set(SpecCluster._instances) - before:
                 _abandon(cluster)
             raise
+        # The scheduler runs in this process, and its garbage-collection timer is a gc callback: a Ctrl-C that lands
+        # in it is printed as "Exception ignored" and lost, and the run went on to the end.
+        from distributed.gc import disable_gc_diagnosis
+
+        disable_gc_diagnosis(force=True)
         client = Client(self._cluster, set_as_default=False)
         log.info("started a local dask cluster of %d worker(s); dashboard %s", self.size, client.dashboard_link)
         return client

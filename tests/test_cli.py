@@ -355,7 +355,7 @@ def _interrupt_cleanly(proc: subprocess.Popen, out: Path, spawned: list[int], gr
     else:
         proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err[-3000:]
     said = [line for line in err.strip().splitlines() if not line.startswith("warning:")]  # warnings of the run before it
     assert "Traceback" not in err and len(said) == 1, err
     assert not out.exists() or not any(out.iterdir())
@@ -374,3 +374,17 @@ def test_ctrl_c_while_the_side_process_builds_hub_unions_stops_cleanly(tmp_path)
     assert side, "the run never started its side process"
     time.sleep(1.5)  # importing, then uniting hubs
     _interrupt_cleanly(proc, out, side, group=True)
+
+
+def test_a_ctrl_c_inside_an_extension_module_import_is_an_interrupt():
+    """pybind11 turns a Ctrl-C during a module's initialisation into ImportError("initialization failed")."""
+    from cqcell.cli import _interrupted
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ctrl_c:
+            raise ImportError("initialization failed") from ctrl_c
+    except ImportError as exc:
+        assert _interrupted(exc)
+    assert not _interrupted(ImportError("initialization failed"))
