@@ -452,7 +452,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     layout = hub_layout_of(res)
     # One solid and one shell per connected piece; spheres that touch join pieces the graph keeps apart.
     pieces = lattice_n = lattice_pieces(len(g.nodes), g.struts, layout.labels)
-    skinned = seams = None
+    skinned = None
     if res.skins is not None and res.skins.any:
         from .sandwich import prepare as prepare_skins
 
@@ -482,51 +482,37 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
                 trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
         with _timed(report, "stl_skins"):
             skinned, skinned_stl, skinned_check = skinned.drained(trial[0], float(np.median(layout.length)), cfg.segments)
+    job = None
+    if trial is None and not cfg.stl_only and _mesh_beside(engine, len(g.struts), stage is not None):
+        from .mesh_out.job import MeshJob
+
+        job = MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n)
     if not cfg.stl_only:
-        from .cad.fuse import fuse_lattice
+        try:
+            trim, trial = _solid(res, engine, progress, layout, lattice_n, skinned, trim, trial)
+        except BaseException:
+            if job is not None:
+                job.cancel()
+            raise
+    if job is not None:
+        # Fetched before the STEP check starts: a worker reading STEP holds its GIL, and sent the 27 MB of the demo's
+        # mesh 3.5 s late.
+        with _timed(report, "stl_wait"):
+            trial = job.result()
+        report["timings_s"]["stl"] = round(trial[2], 4)
+    if res.solid is not None and stage is not None:
+        from .cad.export import write_step
 
-        if skinned is not None:
-            from .sandwich import seam_directions
-
-            seams = seam_directions(res.surface, g, res.skins)
-        with _timed(report, "brep"):
-            args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout)
-            try:
-                fused = fuse_lattice(*args, bodies=lattice_n, seams=seams, trim=trim)
-            except CadError as exc:
-                if trim is None:
-                    raise
-                trim, trial = _trim_failed(res, f"the trimmed B-rep did not fuse ({exc})"), None
-                fused = fuse_lattice(*args, bodies=lattice_n, seams=seams)
-        lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
-        if skinned is not None:
-            with _timed(report, "brep_skins"):
-                limit = _skin_time_limit(cfg, report["timings_s"]["brep"])
-                fused = skinned.brep(fused, engine, limit, limit_given=cfg.skin_time_limit is not None)
-        res.solid = fused
-        report["brep"] = {
-            "volume": fused.volume,
-            "hubs": fused.hubs,
-            "direct_nodes": fused.direct_nodes,
-            "seconds_hubs": fused.seconds_hubs,
-            "seconds_glue": fused.seconds_glue,
-            "seconds_direct": fused.seconds_direct,
-            "hub_task_seconds": list(fused.task_seconds),
-            "glue_mode": fused.glue_mode,
-            "cavities_filled": fused.cavities_filled,
-            "relative_density": lattice_volume / report["lattice"]["cell_volume"],
-        }
-        if stage is not None:
-            from .cad.export import write_step
-
-            with _timed(report, "write_step"):
-                write_step(fused.shape, stage.path("lattice.step"), cfg.units.value)
-            res.pending_step_check = _start_step_check(engine, stage.path("lattice.step"), fused.shape, fused.volume, pieces, len(g.struts))
-    from .mesh_out.stl import lattice_mesh
-
+        with _timed(report, "write_step"):
+            write_step(res.solid.shape, stage.path("lattice.step"), cfg.units.value)
+        res.pending_step_check = _start_step_check(
+            engine, stage.path("lattice.step"), res.solid.shape, res.solid.volume, pieces, len(g.struts)
+        )
     if trial is not None:
-        mesh, how = trial
+        mesh, how = trial[:2]
     else:
+        from .mesh_out.stl import lattice_mesh
+
         with _timed(report, "stl"):
             mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
     check = how.pop("check")
@@ -571,6 +557,59 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     res.preview = _preview(g, layout.R if with_nodes else None, skinned, cfg.units.value)
     if res.solid is not None:
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
+
+
+def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinned, trim, trial):
+    """The fused B-rep into ``res.solid``, skins too.
+
+    Returns the trim plan and the trimmed mesh that still apply: both None when the trimmed B-rep did not fuse.
+    """
+    from .cad.fuse import fuse_lattice
+
+    cfg, g, report = res.config, res.graph, res.report
+    with_nodes = cfg.nodes is NodeMode.SPHERE
+    seams = None
+    if skinned is not None:
+        from .sandwich import seam_directions
+
+        seams = seam_directions(res.surface, g, res.skins)
+    with _timed(report, "brep"):
+        args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout)
+        try:
+            fused = fuse_lattice(*args, bodies=lattice_n, seams=seams, trim=trim)
+        except CadError as exc:
+            if trim is None:
+                raise
+            trim, trial = _trim_failed(res, f"the trimmed B-rep did not fuse ({exc})"), None
+            fused = fuse_lattice(*args, bodies=lattice_n, seams=seams)
+    lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
+    if skinned is not None:
+        with _timed(report, "brep_skins"):
+            limit = _skin_time_limit(cfg, report["timings_s"]["brep"])
+            fused = skinned.brep(fused, engine, limit, limit_given=cfg.skin_time_limit is not None)
+    res.solid = fused
+    report["brep"] = {
+        "volume": fused.volume,
+        "hubs": fused.hubs,
+        "direct_nodes": fused.direct_nodes,
+        "seconds_hubs": fused.seconds_hubs,
+        "seconds_glue": fused.seconds_glue,
+        "seconds_direct": fused.seconds_direct,
+        "hub_task_seconds": list(fused.task_seconds),
+        "glue_mode": fused.glue_mode,
+        "cavities_filled": fused.cavities_filled,
+        "relative_density": lattice_volume / report["lattice"]["cell_volume"],
+    }
+    return trim, trial
+
+
+def _mesh_beside(engine: Engine, struts: int, writes_step: bool) -> bool:
+    """Whether the lattice mesh goes to a worker while this process builds the B-rep.
+
+    Yes where the cluster has started, or where the STEP check will start it (:data:`_TASK_CHECK_STRUTS`): a
+    cluster started for the mesh alone would cost more than it saves on a small lattice.
+    """
+    return not engine.serial and (engine.started or (writes_step and struts >= _TASK_CHECK_STRUTS))
 
 
 def _trim_failed(res: Result, reason: str) -> None:
@@ -934,8 +973,8 @@ def run(
             if cfg.target_density is not None and until is Stage.LATTICE:
                 solve_density(res, cfg.target_density)
         if until is Stage.LATTICE:
-            if stage is not None and figures and cfg.stl_only:
-                # The STL stage runs in this process alone: the figures take the other core meanwhile.
+            if stage is not None and figures:
+                # The figures need nothing of the STL or the B-rep: a second process draws them meanwhile.
                 from .report.background import FigureJob
                 from .report.figures import figure_inputs
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import pickle
 import shutil
@@ -207,6 +208,29 @@ def test_hulls_and_hub_unions_as_tasks_give_the_same_mesh_byte_for_byte(monkeypa
         assert engine.started
     assert how2["union_hubs"] == how["union_hubs"]
     assert np.array_equal(here.vertices, tasks.vertices) and np.array_equal(here.faces, tasks.faces)
+
+
+def test_the_mesh_built_on_a_worker_beside_the_brep_is_the_mesh_built_here(hub_lattice):
+    from cqcell.mesh_out.job import MeshJob
+
+    g, layout, here, how = hub_lattice
+    with Engine(workers=2) as engine:
+        mesh, how2, seconds = MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, True, 24, 1).result()
+    assert how2["check"].ok and how2["union_hubs"] == how["union_hubs"] and seconds > 0
+    assert np.array_equal(here.vertices, mesh.vertices) and np.array_equal(here.faces, mesh.faces)
+
+
+def test_what_the_mesh_task_logs_on_its_worker_is_logged_here(hub_lattice, caplog):
+    """A worker's log does not reach the terminal: its warnings come back with the mesh."""
+    from cqcell.mesh_out.job import MeshJob
+
+    g, layout, _, _ = hub_lattice
+    # Two pieces expected of a lattice of one: the stitched mesh fails its check, and the batch union is warned of.
+    with Engine(workers=2) as engine, caplog.at_level(logging.WARNING, logger="cqcell"):
+        _, how, _ = MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, True, 24, 2).result()
+    assert how["method"] == "batch union"
+    warned = [r for r in caplog.records if r.levelno == logging.WARNING and "stitched lattice mesh was not used" in r.getMessage()]
+    assert len(warned) == 1 and warned[0].name == "cqcell.mesh_out.stl"
 
 
 @pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX (ccx, Debian calculix-ccx) is not installed")

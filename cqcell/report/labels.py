@@ -120,6 +120,7 @@ STAGES = {
     "brep_skins": "B-rep skins",
     "write_step": "write STEP",
     "stl": "STL mesh",
+    "stl_wait": "wait for the STL mesh",
     "stl_skins": "STL skins",
     "stl_trim_attempt": "trimmed STL, given up",
     "trim": "plan the trim cuts",
