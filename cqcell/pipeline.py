@@ -482,18 +482,23 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
                 trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
         with _timed(report, "stl_skins"):
             skinned, skinned_stl, skinned_check = skinned.drained(trial[0], float(np.median(layout.length)), cfg.segments)
-    job = None
-    if trial is None and not cfg.stl_only and _mesh_beside(engine, len(g.struts), stage is not None):
+    jobs: list = []  # the lattice mesh, sent to a worker once the B-rep turns out to leave the workers idle
+
+    def idle() -> None:
         from .mesh_out.job import MeshJob
 
-        job = MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n)
+        if not jobs:  # once, though the B-rep may start again with every hub by boolean
+            jobs.append(MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n))
+
+    beside = idle if trial is None and _mesh_beside(engine, len(g.struts), stage is not None) else None
     if not cfg.stl_only:
         try:
-            trim, trial = _solid(res, engine, progress, layout, lattice_n, skinned, trim, trial)
+            trim, trial = _solid(res, engine, progress, layout, lattice_n, skinned, trim, trial, beside)
         except BaseException:
-            if job is not None:
+            for job in jobs:
                 job.cancel()
             raise
+    job = jobs[0] if jobs else None
     if job is not None:
         # Fetched before the STEP check starts: a worker reading STEP holds its GIL, and sent the 27 MB of the demo's
         # mesh 3.5 s late.
@@ -559,8 +564,8 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
 
 
-def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinned, trim, trial):
-    """The fused B-rep into ``res.solid``, skins too.
+def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinned, trim, trial, idle=None):
+    """The fused B-rep into ``res.solid``, skins too; ``idle`` as :func:`~cqcell.cad.fuse.fuse_lattice` takes it.
 
     Returns the trim plan and the trimmed mesh that still apply: both None when the trimmed B-rep did not fuse.
     """
@@ -576,7 +581,7 @@ def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinne
     with _timed(report, "brep"):
         args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout)
         try:
-            fused = fuse_lattice(*args, bodies=lattice_n, seams=seams, trim=trim)
+            fused = fuse_lattice(*args, bodies=lattice_n, seams=seams, trim=trim, idle=idle)
         except CadError as exc:
             if trim is None:
                 raise
@@ -604,10 +609,12 @@ def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinne
 
 
 def _mesh_beside(engine: Engine, struts: int, writes_step: bool) -> bool:
-    """Whether the lattice mesh goes to a worker while this process builds the B-rep.
+    """Whether the lattice mesh may go to a worker while this process builds the B-rep (if its hubs leave the workers idle).
 
     Yes where the cluster has started, or where the STEP check will start it (:data:`_TASK_CHECK_STRUTS`): a
-    cluster started for the mesh alone would cost more than it saves on a small lattice.
+    cluster started for the mesh alone would cost more than it saves on a small lattice. Where the hubs go to the
+    workers, the mesh stays here: on the thesis half cylinder's 180 hub tasks a mesh task beside them slowed the
+    B-rep from 125 s to 147 s, more than the 27 s of mesh it took off this process.
     """
     return not engine.serial and (engine.started or (writes_step and struts >= _TASK_CHECK_STRUTS))
 

@@ -146,12 +146,14 @@ def test_hubs_built_as_tasks_glue_to_the_solid_built_here(monkeypatch):
     res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
     graph_stage(res)
     g = res.graph
-    here = fuse.fuse_lattice(g.nodes, g.struts, g.radii_ends)
+    told = []  # the B-rep says when it leaves the workers idle: only where it builds its hubs here
+    here = fuse.fuse_lattice(g.nodes, g.struts, g.radii_ends, idle=lambda: told.append("here"))
     assert here.hubs > 8
     monkeypatch.setattr(fuse, "_MIN_TASK_HUBS", 1)
     with Engine(workers=2) as engine:
-        tasks = fuse.fuse_lattice(g.nodes, g.struts, g.radii_ends, engine=engine)
+        tasks = fuse.fuse_lattice(g.nodes, g.struts, g.radii_ends, engine=engine, idle=lambda: told.append("tasks"))
         assert engine.started
+    assert told == ["here"]
     assert tasks.hubs == here.hubs and tasks.direct_nodes == here.direct_nodes
     assert tasks.volume == pytest.approx(here.volume, rel=1e-12)
 

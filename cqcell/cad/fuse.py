@@ -28,6 +28,7 @@ import dataclasses
 import logging
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -341,6 +342,7 @@ def fuse_lattice(
     seams: dict[int, np.ndarray] | None = None,
     trim: TrimPlan | None = None,
     crossings: bool = True,
+    idle: Callable[[], None] | None = None,
 ) -> FuseResult:
     """Build and fuse the lattice into valid solids, one per connected piece of the lattice.
 
@@ -379,6 +381,10 @@ def fuse_lattice(
         Also build face by face the nodes whose struts cross outside the
         sphere in pairs (:mod:`cqcell.cad.crossing`); False leaves them to
         the boolean hubs.
+    idle : callable or None
+        Called once, when the boolean hubs turn out to be built here: the
+        engine's workers then have nothing of the B-rep to do, and the
+        caller may give them other work.
 
     Returns
     -------
@@ -406,14 +412,14 @@ def fuse_lattice(
             clean &= ~trim.forced
         frames = sphere_frames(struts, u, t, rho, clean, prefer)
     try:
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim, partner)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim, partner, idle)
     except CadError as exc:
         if not frames or trim is not None:
             # A trimmed lattice goes back to the caller, which builds it untrimmed: directly, as a rule, where
             # every hub by boolean with its cuts took 13 minutes on a chamfered rod and still failed.
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
-        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams, trim)
+        return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams, trim, idle=idle)
 
 
 def _hub_jobs(
@@ -465,6 +471,7 @@ def _fuse(
     seams=None,
     trim=None,
     partner=None,
+    idle=None,
 ) -> FuseResult:
     """Build the nodes in ``frames`` face by face and the other hubs by boolean, then glue; ``t`` from :func:`end_rings`."""
     fuzzy = 1e-6 * float(np.median(lay.length))
@@ -478,6 +485,9 @@ def _fuse(
         jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams, trim)
         total = len(jobs) + len(frames)
         batch = _Hubs(engine, jobs, fuzzy)
+        if idle is not None and batch.batch is None:
+            idle, told = None, idle
+            told()
         try:
             done_direct = 0
             if frames:
