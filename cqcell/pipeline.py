@@ -844,7 +844,8 @@ def write_outputs(
         if not chk["ok"]:
             # The kernel's own round trip; the mesh outputs do not depend on it, and nothing is written yet.
             raise InputError(
-                f"{step_name} did not re-import as {res.report['lattice']['pieces']} valid solid(s) of the same volume ({chk}): "
+                f"{step_name} did not re-import as {res.report['lattice']['pieces']} valid solid(s) of the written volume "
+                f"{res.solid.volume:.10g} ({chk}): "
                 "the CAD kernel's STEP round trip fails on this lattice; --stl-only writes the STL and 3MF without the STEP"
             )
     if engine is not None:
