@@ -981,8 +981,10 @@ def run(
             if cfg.target_density is not None and until is Stage.LATTICE:
                 solve_density(res, cfg.target_density)
         if until is Stage.LATTICE:
-            if stage is not None and figures:
-                # The figures need nothing of the STL or the B-rep: a second process draws them meanwhile.
+            if stage is not None and figures and cfg.stl_only:
+                # The STL stage runs in this process alone: the figures take the other core meanwhile. A STEP run keeps
+                # them here: beside its B-rep and workers they gained little, and a Ctrl-C test of such a run was lost
+                # once in nine runs with the drawing process beside it (exit 0), which it never was without.
                 from .report.background import FigureJob
                 from .report.figures import figure_inputs
 
