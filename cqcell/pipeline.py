@@ -487,8 +487,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     def idle() -> None:
         from .mesh_out.job import MeshJob
 
-        if not jobs:  # once, though the B-rep may start again with every hub by boolean
-            jobs.append(MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n))
+        jobs.append(MeshJob(engine, g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n))
 
     beside = idle if trial is None and _mesh_beside(engine, len(g.struts), stage is not None) else None
     if not cfg.stl_only:
@@ -498,7 +497,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             for job in jobs:
                 job.cancel()
             raise
-    job = jobs[0] if jobs else None
+    job = jobs.pop() if jobs else None
     if job is not None:
         # Fetched before the STEP check starts: a worker reading STEP holds its GIL, and sent the 27 MB of the demo's
         # mesh 3.5 s late.
@@ -616,7 +615,7 @@ def _mesh_beside(engine: Engine, struts: int, writes_step: bool) -> bool:
     workers, the mesh stays here: on the thesis half cylinder's 180 hub tasks a mesh task beside them slowed the
     B-rep from 125 s to 147 s, more than the 27 s of mesh it took off this process.
     """
-    return not engine.serial and (engine.started or (writes_step and struts >= _TASK_CHECK_STRUTS))
+    return not engine.serial and (engine.started or (writes_step and _check_on_workers(engine, struts)))
 
 
 def _trim_failed(res: Result, reason: str) -> None:
@@ -695,12 +694,17 @@ class _StepCheck:
         self._batch.cancel()
 
 
+def _check_on_workers(engine: Engine, struts: int) -> bool:
+    """Whether the STEP check of a lattice of ``struts`` runs on the workers (which it starts), not here."""
+    return engine.started or struts >= _TASK_CHECK_STRUTS
+
+
 def _start_step_check(engine: Engine, path: Path, shape, expected_volume: float, solids: int, struts: int) -> _StepCheck:
     """The STEP re-import check as one task per worker, so that it overlaps the STL; here, later, when small."""
     from .cad.step_check import face_count
     from .cad.tasks import step_check_part
 
-    if not engine.started and struts < _TASK_CHECK_STRUTS:
+    if not _check_on_workers(engine, struts):
         batch = Engine.here().start_map(step_check_part, [0], source=str(path), parts=1)
     else:
         # A worker on another machine cannot read our staging folder: it gets the file's bytes.

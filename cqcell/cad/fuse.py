@@ -411,6 +411,8 @@ def fuse_lattice(
         if trim is not None:
             clean &= ~trim.forced
         frames = sphere_frames(struts, u, t, rho, clean, prefer)
+    if idle is not None:
+        idle = _once(idle)  # the build may start again, with every hub by boolean
     try:
         return _fuse(nodes, struts, radii_ends, with_nodes, lay, frames, t, engine, progress, bodies, seams, trim, partner, idle)
     except CadError as exc:
@@ -420,6 +422,18 @@ def fuse_lattice(
             raise
         log.warning("the directly built lattice did not fuse (%s); building every hub by boolean", exc)
         return _fuse(nodes, struts, radii_ends, with_nodes, lay, {}, t, engine, progress, bodies, seams, trim, idle=idle)
+
+
+def _once(fn: Callable[[], None]) -> Callable[[], None]:
+    """``fn``, called on the first call only."""
+    done = []
+
+    def call() -> None:
+        if not done:
+            done.append(True)
+            fn()
+
+    return call
 
 
 def _hub_jobs(
@@ -486,8 +500,7 @@ def _fuse(
         total = len(jobs) + len(frames)
         batch = _Hubs(engine, jobs, fuzzy)
         if idle is not None and batch.batch is None:
-            idle, told = None, idle
-            told()
+            idle()
         try:
             done_direct = 0
             if frames:
