@@ -373,6 +373,21 @@ def test_a_hub_keeps_every_half_strut_and_joins_its_neighbours():
         assert abs(volume(joined) - volume(hub) - volume(other)) < 1e-3 * volume(other)
 
 
+def test_the_ring_check_finds_a_half_strut_missing_from_a_hub():
+    from cqcell.cad.fuse import _hub_parts, _keeps_rings, _rings, fuse_shapes
+
+    r = 0.021
+    stubs = [(np.array(m), np.array(e), r, r) for m, e in _LOST_HUB_STUBS]
+    spheres = [(_LOST_HUB_CENTRE, 0.02905634852541219)]
+    parts = _hub_parts(spheres, stubs, 0)  # the sphere, then one part per half-strut
+    assert len(_rings(spheres, stubs)) == len(stubs) and _keeps_rings(fuse_shapes(parts), _rings(spheres, stubs))
+    for k in range(len(stubs)):
+        without = fuse_shapes(parts[: 1 + k] + parts[2 + k :])
+        assert count(without, TopAbs_SOLID) == 1 and is_valid(without)  # sound in itself: only the rings tell
+        assert not _keeps_rings(without, _rings(spheres, stubs)), k
+        assert _keeps_rings(without, _rings(spheres, stubs[:k] + stubs[k + 1 :])), k
+
+
 def test_a_strut_with_free_ends_reads_back_from_step(tmp_path):
     # A free end's sphere had the strut's own radius, which meets the strut tangentially along its equator; built as
     # a boolean hub, it did not read back from STEP without parameter curves.

@@ -46,8 +46,8 @@ from ..truss.trim import TrimPlan, crosses, sphere_crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import cut_seam_frame, kept_sphere_cuts, material_seam_frame, reads_back, seam_broken
 from .solids import (
+    circle_edges,
     count,
-    holds,
     is_valid,
     node_solid,
     pole_on_strut_frames,
@@ -113,7 +113,7 @@ def _try_fuse(shapes: list[TopoDS_Shape], fuzzy: float, glue=None) -> TopoDS_Sha
         return None
 
 
-def _sound_hub(shape: TopoDS_Shape, discs: list | None, probes: np.ndarray | None = None) -> bool:
+def _sound_hub(shape: TopoDS_Shape, discs: list | None, rings: np.ndarray | None = None) -> bool:
     """One valid solid; or, for a trimmed hub (``discs`` given), valid solids that each hold part of a middle disc.
 
     A cut can part a strut from its node: a plane at the strut's far end that
@@ -122,38 +122,58 @@ def _sound_hub(shape: TopoDS_Shape, discs: list | None, probes: np.ndarray | Non
     disc it shares with the strut's other half, and the whole lattice's count
     of solids checks that later. A crumb that touches no disc fails here.
 
-    ``probes`` (k, 3) are points just inside each uncut half-strut's middle
-    disc, which the hub must hold: OCCT's fuse has returned one valid solid
-    without one of its half-struts (a node with a strut of the sphere's own
-    radius beside it), which no neighbour could then join.
+    ``rings`` (k, 8) are the middle circles of the uncut half-struts
+    (:func:`_rings`), which the hub must keep as edges: OCCT's fuse has
+    returned one valid solid without one of its half-struts (a node with a
+    strut of the sphere's own radius beside it), which no neighbour could
+    then join.
     """
     solids = subshapes(shape, TopAbs_SOLID)
     if len(solids) != 1 and not (discs and solids and all(_touches_disc(s, discs) for s in solids)):
         return False
-    if not _holds_probes(shape, probes):
+    if not _keeps_rings(shape, rings):
         return False
     return is_valid(shape)
 
 
-def _holds_probes(shape: TopoDS_Shape, probes: np.ndarray | None) -> bool:
-    """Whether ``shape`` holds every probe (k, 3), to a ten-millionth of their spread; True without probes."""
-    if probes is None or not len(probes):
+def _keeps_rings(shape: TopoDS_Shape, rings: np.ndarray | None) -> bool:
+    """Whether ``shape`` has a circle edge on each of ``rings`` (k, 8) (:func:`_rings`); True without rings.
+
+    A half-strut that the fuse dropped takes its middle disc, and that disc's
+    circle, with it. Looking the circles up costs a few milliseconds a hub,
+    where classifying a point inside each disc against the solid took 76 ms.
+    """
+    if rings is None or not len(rings):
         return True
-    spread = float(np.ptp(probes, axis=0).max()) if len(probes) > 1 else 1.0
-    return holds(shape, probes, 1e-7 * spread)
+    circles = circle_edges(shape)
+    if not len(circles):
+        return False
+    for ring in rings:
+        near = np.linalg.norm(circles[:, :3] - ring[:3], axis=1) <= ring[7]
+        near &= np.abs(circles[:, 6] - ring[6]) <= ring[7]
+        near &= np.abs(circles[:, 3:6] @ ring[3:6]) >= 1.0 - 1e-9
+        if not near.any():
+            return False
+    return True
 
 
-def _probes(stubs) -> np.ndarray:
-    """(k, 3): for each half-strut without cuts, a point on its axis a little inside its middle disc (the start ``m``)."""
+def _rings(spheres, stubs) -> np.ndarray:
+    """(k, 8): the middle circle of each uncut half-strut that leaves the hub: centre ``m`` (3), unit axis (3), radius, tolerance.
+
+    A strut wholly inside the hub starts at a sphere's centre, where its disc
+    is covered; so is one whose circle reaches into a sphere.
+    """
+    balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
     out = []
     for st in stubs:
         if len(st) > 4 and st[4]:
-            continue  # a cut half-strut may lose its axis; the middle discs check it (:func:`_touches_disc`)
+            continue  # a cut half-strut may lose its circle; the middle discs check it (:func:`_touches_disc`)
         m, e, rm = np.asarray(st[0], float), np.asarray(st[1], float), float(st[2])
         length = float(np.linalg.norm(e - m))
-        if length > 0:
-            out.append(m + (e - m) * min(0.25, 0.5 * rm / length))
-    return np.array(out).reshape(-1, 3)
+        if length > 0 and all(np.linalg.norm(m - c) > r + rm for c, r in balls):
+            # Ten times the fuzzy value a retry fuses with (a millionth of the median strut), in the hub's own size.
+            out.append((*m, *((e - m) / length), rm, 1e-5 * (length + rm)))
+    return np.array(out, dtype=float).reshape(-1, 8)
 
 
 def _touches_disc(solid: TopoDS_Shape, discs: list) -> bool:
@@ -255,10 +275,10 @@ def _holes_cross_frame(spheres, stubs) -> bool:
     return bool((seam_clearance(dirs, *sphere_frame(dirs)) < alpha).any())
 
 
-def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = None, probes: np.ndarray | None = None) -> TopoDS_Shape | None:
+def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = None, rings: np.ndarray | None = None) -> TopoDS_Shape | None:
     """A sound hub (:func:`_sound_hub`) from ``parts``, in one fuse or else one part at a time; None when neither gives it."""
     hub = _try_fuse(parts, fuzzy)
-    if hub is not None and _sound_hub(hub, discs, probes):
+    if hub is not None and _sound_hub(hub, discs, rings):
         return hub
     if discs:
         return None  # pieces a cut parted do not join one at a time either
@@ -267,7 +287,7 @@ def _fused_hub(parts: list[TopoDS_Shape], fuzzy: float, discs: list | None = Non
         hub = _try_fuse([hub, p], fuzzy)
         if hub is None or not _sound_hub(hub, None):
             return None
-    return hub if _holds_probes(hub, probes) else None
+    return hub if _keeps_rings(hub, rings) else None
 
 
 def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
@@ -284,7 +304,7 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """
     fallback = None
     discs = _middle_discs(spheres, stubs)
-    probes = _probes(stubs)
+    rings = _rings(spheres, stubs)
     # A sphere cut both by trim planes and by a neighbour's circle that the cuts keep leaves the reader the most room
     # to go wrong: the three such hubs of the plate that read back wrongly, of 64 (and 194 merged hubs with cuts).
     balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
@@ -297,7 +317,7 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
         if parts is None:
             continue
         for fz in (0.0, fuzzy):
-            hub = _fused_hub(parts, fz, discs, probes)
+            hub = _fused_hub(parts, fz, discs, rings)
             if hub is None:
                 continue
             broken = seam_broken(hub)

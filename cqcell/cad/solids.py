@@ -9,17 +9,20 @@ from __future__ import annotations
 
 import numpy as np
 from OCP.BRep import BRep_Builder, BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Curve
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Common, BRepAlgoAPI_Cut
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid
 from OCP.BRepCheck import BRepCheck_Analyzer
-from OCP.BRepClass3d import BRepClass3d, BRepClass3d_SolidClassifier
+from OCP.BRepClass3d import BRepClass3d
 from OCP.BRepGProp import BRepGProp
 from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCone, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakeSphere
+from OCP.GeomAbs import GeomAbs_Circle
 from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
 from OCP.GProp import GProp_GProps
-from OCP.TopAbs import TopAbs_FACE, TopAbs_OUT, TopAbs_SHELL, TopAbs_SOLID, TopAbs_VERTEX
-from OCP.TopExp import TopExp_Explorer
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID, TopAbs_VERTEX
+from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
+from OCP.TopTools import TopTools_IndexedMapOfShape
 
 from ..errors import CadError
 
@@ -212,14 +215,18 @@ def is_valid(shape: TopoDS_Shape, parallel: bool = False) -> bool:
     return bool(BRepCheck_Analyzer(shape, True, parallel).IsValid())
 
 
-def holds(shape: TopoDS_Shape, points: np.ndarray, tol: float) -> bool:
-    """Whether every point of ``points`` (k, 3) lies in ``shape`` or on its boundary (within ``tol``)."""
-    classifier = BRepClass3d_SolidClassifier(shape)
-    for p in np.asarray(points, dtype=float).reshape(-1, 3):
-        classifier.Perform(gp_Pnt(float(p[0]), float(p[1]), float(p[2])), tol)
-        if classifier.State() == TopAbs_OUT:
-            return False
-    return True
+def circle_edges(shape: TopoDS_Shape) -> np.ndarray:
+    """(k, 7) float: centre (3), unit axis (3) and radius of every distinct edge of ``shape`` that lies on a circle."""
+    edges = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_EDGE, edges)
+    out = []
+    for i in range(1, edges.Extent() + 1):
+        curve = BRepAdaptor_Curve(TopoDS.Edge_s(edges.FindKey(i)))
+        if curve.GetType() == GeomAbs_Circle:
+            c = curve.Circle()
+            p, d = c.Location(), c.Axis().Direction()
+            out.append((p.X(), p.Y(), p.Z(), d.X(), d.Y(), d.Z(), c.Radius()))
+    return np.array(out, dtype=float).reshape(-1, 7)
 
 
 def subshapes(shape: TopoDS_Shape, kind) -> list[TopoDS_Shape]:
