@@ -100,6 +100,18 @@ def test_envelope_of_one_hex_and_reflex_creases():
     np.testing.assert_allclose(top[0], [0, 0, -1, 0])  # the top face is a cut of its own: nothing stands above it
 
 
+def test_a_face_collapsed_onto_its_shared_edge_keeps_the_planes_apart(recwarn):
+    """A squeezed cell's face whose corners all lie on the edge it shares (seen on a filleted L-bracket) has no
+    direction away from that edge: it joins no crease, and no NaN is computed on the way."""
+    v, feet = np.zeros(3), np.zeros((2, 3))
+    P = np.array([[0, 0, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [0, 0.5, 0]], float)
+    faces = np.array([[0, 1, 2, 3], [0, 4, 1, -1]])  # the second: a triangle flat on the first's edge 0-1
+    centroids = np.array([P[[0, 1, 2, 3]].mean(axis=0), P[[0, 4, 1]].mean(axis=0)])
+    planes = _node_planes(v, np.array([[1.0, 0, 0], [0, 0, 1.0]]), feet, faces, centroids, P)
+    assert sorted(len(c) for c in planes) == [1, 1]
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_trimmed_piece_keeps_exactly_its_kept_side():
     from cqcell.cad.solids import strut_solid, trimmed, volume
 

@@ -270,7 +270,10 @@ def _node_planes(
             # other's kept side at a convex edge, out of it at a reflex one. Measured from the edge, not from
             # the planes' offsets, as a warped cell face's plane need not pass through its own edge.
             into_a, into_b = centroids[a] - mid, centroids[b] - mid
-            turn = planes[gb][0] @ into_a / np.linalg.norm(into_a) + planes[ga][0] @ into_b / np.linalg.norm(into_b)
+            la, lb = np.linalg.norm(into_a), np.linalg.norm(into_b)
+            if min(la, lb) <= 1e-12 * max(la, lb, 1e-300):
+                continue  # a face collapsed onto the edge (a squeezed cell) points nowhere: its planes stay cut apart
+            turn = planes[gb][0] @ into_a / la + planes[ga][0] @ into_b / lb
             if turn < -1e-6:
                 pairs.append((ga, gb))
     label = _components(len(planes), pairs)
