@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..geometry import cross_rows, exact_rows
-from ..truss.clear_cuts import cleared_layout
+from ..truss.clear_cuts import MERGE_SHARE, cleared_layout
 from ..truss.hubs import HubLayout, clean_nodes, end_rings
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
 
@@ -162,7 +162,7 @@ def stitched_lattice(
             # A cut ring that another piece of its hub overlaps cannot be kept: the strut goes whole into
             # one hub with the node at its other end, and only that hub is united again. That is a local
             # repair; when a large share of the struts fail, merging would grow hubs into most of the lattice.
-            if len(exc.struts) > 0.1 * len(struts):
+            if len(exc.struts) > MERGE_SHARE * len(struts):
                 raise StitchError(f"the cut rings of {len(exc.struts)} of {len(struts)} struts overlapped their hubs") from None
             labels = layout.labels
             for s in exc.struts:

@@ -45,6 +45,7 @@ LABELS: dict[str, tuple[str, str | None]] = {
     "lattice.elements_left_out_crowded": ("cells left out (too crowded for the diameter)", None),
     "lattice.shortest_strut": ("shortest strut", "L"),
     "lattice.struts_shorter_than_diameter": ("struts shorter than their diameter", None),
+    "lattice.struts_overlapping_a_neighbour": ("struts overlapping a neighbour along their whole length", None),
     "lattice.checks.components": ("connected components", None),
     "lattice.checks.shortest_strut": ("shortest strut", "L"),
     "lattice.checks.dangling_inside": ("dangling nodes inside", None),

@@ -27,6 +27,9 @@ from .hubs import HubLayout, ends_by_node
 
 #: Extra distance, as a share of t_sep, so that the cut ring does not just touch the other strut.
 MARGIN = 0.05
+#: Largest share of the struts whose two hubs the STL merges one by one; beyond it, merging would grow hubs into
+#: most of the lattice, and the STL unites everything in one batch instead.
+MERGE_SHARE = 0.10
 
 
 def cleared_layout(
