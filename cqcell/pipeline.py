@@ -394,7 +394,6 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
         "relative_density_estimate": est / vol_cells,
         "nodes_moved_into_skins": moved,
     }
-    report["lattice"]["struts_overlapping_a_neighbour"] = _overlapping_struts(res, g)
     n_bodies = len(res.prepared.bodies) if res.prepared is not None else 1
     if rep.components > n_bodies:
         log.warning(
@@ -410,6 +409,9 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
 
 def _overlapping_struts(res: Result, g: LatticeGraph) -> int:
     """How many struts overlap another strut of their node along their whole free length; a warning when many do.
+
+    Asked when the STL fell back to one batch union: it says why, where it
+    is this (0.67 s on the thesis's 14,028 struts, which every run would pay).
 
     In cells much wider than the layer is thick, the cell's struts meet at
     narrow angles (about 12° on a 4 x 4 x 1 thesis cell) and have no point,
@@ -555,6 +557,8 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         with _timed(report, "stl"):
             mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
     check = how.pop("check")
+    if how.get("method") == "batch union":
+        report["lattice"]["struts_overlapping_a_neighbour"] = _overlapping_struts(res, g)
     if how.get("loose_removed"):
         log.warning(
             "left out %d loose piece(s) of the lattice, under a thousandth of a strut length cubed each, that the trim cuts "

@@ -96,31 +96,25 @@ def test_the_brep_glues_struts_that_part_nowhere_by_joining_their_hubs(direct):
     assert abs(res.volume / union.volume() - 1) < 0.01
 
 
-def test_cells_much_wider_than_the_layer_warn_that_their_struts_overlap_and_the_advice_clears_it(caplog):
+def test_a_batch_union_of_cells_much_wider_than_the_layer_says_why_and_the_advice_clears_it(tmp_path, caplog):
     # Thesis cells four times wider than the layer is thick meet at narrow angles: most struts have no point, clear of
     # their neighbours, at which their two hubs could part, and the STL unites everything in one batch.
     import logging
 
     from cqcell.config import Config
-    from cqcell.inputs import prepare
-    from cqcell.pipeline import graph_stage, mesh_stage
+    from cqcell.pipeline import run
     from cqcell.shapes import half_cylinder
 
-    def overlapping(cell, offset):
-        cfg = Config(cell_size=cell, offset=offset, stl_only=True)
-        cfg.validate()
-        res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
+    def stl(cell, offset):
         caplog.clear()
         with caplog.at_level(logging.WARNING, logger="cqcell"):
-            graph_stage(res)
-        lat = res.report["lattice"]
+            res = run(half_cylinder(), Config(cell_size=cell, offset=offset, stl_only=True), tmp_path / f"{cell}-{offset}", figures=False)
         said = [r.getMessage() for r in caplog.records if "overlap another strut of their node" in r.getMessage()]
-        return lat["struts_overlapping_a_neighbour"] / lat["struts"], said
+        return res.report, said
 
-    share, said = overlapping(0.4, 0.1)
-    assert share > 0.5 and len(said) == 1
+    report, said = stl(0.4, 0.1)
+    assert report["stl"]["method"] == "batch union" and report["stl"]["ok"]
+    assert report["lattice"]["struts_overlapping_a_neighbour"] > 0.5 * report["lattice"]["struts"] and len(said) == 1
     assert "in cells 4 times wider than the layer is thick" in said[0] and "--offset (0.2)" in said[0]
-    share, said = overlapping(0.2, 0.1)  # the advice
-    assert share < 0.1 and not said
-    share, said = overlapping(0.4, 0.3)  # the thesis's proportions
-    assert share == 0 and not said
+    report, said = stl(0.2, 0.1)  # the advice
+    assert report["stl"]["method"] == "stitched" and not said
