@@ -410,8 +410,9 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
 def _overlapping_struts(res: Result, g: LatticeGraph) -> int:
     """How many struts overlap another strut of their node along their whole free length; a warning when many do.
 
-    Asked when the STL fell back to one batch union: it says why, where it
-    is this (0.67 s on the thesis's 14,028 struts, which every run would pay).
+    Counted only when the STL fell back to one batch union, to say why:
+    counting takes 0.67 s on the thesis's 14,028 struts, which every run
+    would pay otherwise.
 
     In cells much wider than the layer is thick, the cell's struts meet at
     narrow angles (about 12° on a 4 x 4 x 1 thesis cell) and have no point,
