@@ -407,42 +407,31 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     res.graph, res.template = g, template
 
 
-def _overlapping_struts(res: Result, g: LatticeGraph) -> int:
-    """How many struts overlap another strut of their node along their whole free length; a warning when many do.
-
-    Counted only when the STL fell back to one batch union, to say why:
-    counting takes 0.67 s on the thesis's 14,028 struts, which every run
-    would pay otherwise.
+def _warn_overlapping(cfg: Config, struts: int, overlapping: int) -> None:
+    """Say why the STL fell back to one batch union, where struts that overlap a neighbour of their node are the cause.
 
     In cells much wider than the layer is thick, the cell's struts meet at
     narrow angles (about 12° on a 4 x 4 x 1 thesis cell) and have no point,
-    clear of their neighbours, at which their two hubs could part. The
-    STL then unites the whole lattice in one batch (the shelled box with
-    2 mm walls at cell 4, layer 1: 48 % of the struts, 73 s of STL), and
-    the B-rep's hubs grow alike.
+    clear of their neighbours, at which their two hubs could part
+    (``overlapping`` of ``struts``, as the stitcher counted them). Past the
+    share of hubs it merges, the STL unites the whole lattice in one batch
+    (the shelled box with 2 mm walls at cell 4, layer 1: 48 % of the
+    struts, 73 s of STL), and the B-rep's hubs grow alike.
     """
-    from .mesh_out.stitch import polygon_scale
-    from .truss.clear_cuts import MERGE_SHARE, cleared_layout
-    from .truss.hubs import hub_layout
+    from .truss.clear_cuts import MERGE_SHARE
 
-    cfg = res.config
-    if not len(g.struts):
-        return 0
-    layout = hub_layout(g.nodes, g.struts, g.radii_ends, cfg.nodes is NodeMode.SPHERE, cfg.node_scale)
-    # Counted with the STL's polygons, which circumscribe the struts: the share the STL's stitching gives up at.
-    blocked = int(np.count_nonzero(cleared_layout(g.nodes, g.struts, g.radii_ends, layout, polygon_scale(cfg.segments))[2]))
-    if blocked > MERGE_SHARE * len(g.struts):
-        wide = cfg.cell_size > 2.0 * cfg.offset
-        log.warning(
-            "%d of %d struts (%.0f %%) overlap another strut of their node along their whole length%s: they print as "
-            "merged ribs, and the STL and the B-rep unite them in large booleans (slow)%s",
-            blocked,
-            len(g.struts),
-            100.0 * blocked / len(g.struts),
-            f", in cells {cfg.cell_size / cfg.offset:.2g} times wider than the layer is thick" if wide else "",
-            f"; a --cell-size nearer twice the --offset ({2.0 * cfg.offset:.3g}) keeps them apart" if wide else "",
-        )
-    return blocked
+    if overlapping <= MERGE_SHARE * struts:
+        return
+    wide = cfg.cell_size > 2.0 * cfg.offset
+    log.warning(
+        "%d of %d struts (%.0f %%) overlap another strut of their node along their whole length%s: they print as "
+        "merged ribs, and the STL and the B-rep unite them in large booleans (slow)%s",
+        overlapping,
+        struts,
+        100.0 * overlapping / struts,
+        f", in cells {cfg.cell_size / cfg.offset:.2g} times wider than the layer is thick" if wide else "",
+        f"; a --cell-size nearer twice the --offset ({2.0 * cfg.offset:.3g}) keeps them apart" if wide else "",
+    )
 
 
 def _without_cells(res: Result, template, elements: np.ndarray, kept: float) -> LatticeGraph:
@@ -559,7 +548,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
             mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
     check = how.pop("check")
     if how.get("method") == "batch union":
-        report["lattice"]["struts_overlapping_a_neighbour"] = _overlapping_struts(res, g)
+        _warn_overlapping(cfg, len(g.struts), how["struts_overlapping_a_neighbour"])
     if how.get("loose_removed"):
         log.warning(
             "left out %d loose piece(s) of the lattice, under a thousandth of a strut length cubed each, that the trim cuts "

@@ -114,7 +114,8 @@ def test_a_batch_union_of_cells_much_wider_than_the_layer_says_why_and_the_advic
 
     report, said = stl(0.4, 0.1)
     assert report["stl"]["method"] == "batch union" and report["stl"]["ok"]
-    assert report["lattice"]["struts_overlapping_a_neighbour"] > 0.5 * report["lattice"]["struts"] and len(said) == 1
+    assert report["stl"]["struts_overlapping_a_neighbour"] > 0.5 * report["lattice"]["struts"] and len(said) == 1
     assert "in cells 4 times wider than the layer is thick" in said[0] and "--offset (0.2)" in said[0]
     report, said = stl(0.2, 0.1)  # the advice
     assert report["stl"]["method"] == "stitched" and not said
+    assert report["stl"]["struts_overlapping_a_neighbour"] < 0.1 * report["lattice"]["struts"]

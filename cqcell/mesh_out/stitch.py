@@ -36,7 +36,16 @@ log = logging.getLogger(__name__)
 
 
 class StitchError(RuntimeError):
-    """The stitched mesh could not be assembled; use the batch union."""
+    """The stitched mesh could not be assembled; use the batch union.
+
+    ``overlapping`` counts the struts that overlap another strut of their
+    node along their whole free length (:func:`~cqcell.truss.clear_cuts.cleared_layout`'s
+    blocked struts), the usual cause.
+    """
+
+    def __init__(self, message: str, overlapping: int = 0) -> None:
+        super().__init__(message)
+        self.overlapping = overlapping
 
 
 def polygon_scale(segments: int) -> float:
@@ -121,7 +130,10 @@ def stitched_lattice(
         ``clean_nodes``, ``union_hubs``, ``side_share`` (the largest share of a
         round's hulls and unions that the side process built), ``struts_merged_into_hubs`` (struts
         whose cut ring a hub's other pieces overlapped, so that the hubs at
-        both ends became one), and ``first_union_face``: faces from there on
+        both ends became one), ``struts_overlapping_a_neighbour`` (struts
+        that overlap another strut of their node along their whole free
+        length, so that only merging their hubs joins them), and
+        ``first_union_face``: faces from there on
         come from boolean unions (the others have no needles).
     """
     n = segments
@@ -145,7 +157,8 @@ def stitched_lattice(
         clean &= ~trim.forced
     # A cut ring inside another strut of its node would move in the hub union: cut where the struts part.
     # On the thin-walled vase this took the struts that failed so from 15,125 of 29,836 to 175.
-    layout, moved, _ = cleared_layout(nodes, struts, radii_ends, layout, k)
+    layout, moved, blocked = cleared_layout(nodes, struts, radii_ends, layout, k)
+    overlapping = int(np.count_nonzero(blocked))
     layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
     rounds = _Rounds()
     merged_struts = 0
@@ -155,7 +168,17 @@ def stitched_lattice(
             v, f, stats = _assemble(
                 nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, rounds, engine, trim
             )
-            return v, f, stats | {"struts_merged_into_hubs": merged_struts, "cut_points_moved": moved, "side_share": max(rounds.shares)}
+            return (
+                v,
+                f,
+                stats
+                | {
+                    "struts_merged_into_hubs": merged_struts,
+                    "cut_points_moved": moved,
+                    "struts_overlapping_a_neighbour": overlapping,
+                    "side_share": max(rounds.shares),
+                },
+            )
         except _NodeFailed as exc:
             clean[exc.nodes] = False  # build them as unions instead
         except _HubFailed as exc:
@@ -163,7 +186,9 @@ def stitched_lattice(
             # one hub with the node at its other end, and only that hub is united again. That is a local
             # repair; when a large share of the struts fail, merging would grow hubs into most of the lattice.
             if len(exc.struts) > MERGE_SHARE * len(struts):
-                raise StitchError(f"the cut rings of {len(exc.struts)} of {len(struts)} struts overlapped their hubs") from None
+                raise StitchError(
+                    f"the cut rings of {len(exc.struts)} of {len(struts)} struts overlapped their hubs", overlapping
+                ) from None
             labels = layout.labels
             for s in exc.struts:
                 a, b = labels[struts[s, 0]], labels[struts[s, 1]]
@@ -171,7 +196,7 @@ def stitched_lattice(
             merged = np.isin(labels, labels[struts[exc.struts].ravel()])
             clean[merged] = False
             merged_struts += len(exc.struts)
-    raise StitchError("node hulls or hub unions kept failing")
+    raise StitchError("node hulls or hub unions kept failing", overlapping)
 
 
 @dataclasses.dataclass

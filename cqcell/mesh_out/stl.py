@@ -89,6 +89,7 @@ def lattice_mesh(
         ``method`` ("stitched" or "batch union"), ``check`` (MeshCheck) and the stitch counts.
     """
     length = float(np.median(layout.length))
+    overlapping = 0
     try:
         v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments, engine, trim)
         # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
@@ -103,15 +104,24 @@ def lattice_mesh(
         mesh, check, info["crumbs_removed"], info["loose_removed"] = without_strays(mesh, check, bodies, length, trim is not None)
         if check.ok:
             return _filled(mesh, check, bodies, {"method": "stitched"} | info)
-        reason = f"its check failed ({check.as_dict()})"
+        reason, overlapping = f"its check failed ({check.as_dict()})", info["struts_overlapping_a_neighbour"]
     except StitchError as exc:
-        reason = str(exc)
+        reason, overlapping = str(exc), exc.overlapping
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
     mesh = clean_mesh(man, length)
     mesh, check, crumbs, loose = without_strays(mesh, check_mesh(mesh, bodies), bodies, length, trim is not None)
     return _filled(
-        mesh, check, bodies, {"method": "batch union", "stitch_failure": reason, "crumbs_removed": crumbs, "loose_removed": loose}
+        mesh,
+        check,
+        bodies,
+        {
+            "method": "batch union",
+            "stitch_failure": reason,
+            "struts_overlapping_a_neighbour": overlapping,
+            "crumbs_removed": crumbs,
+            "loose_removed": loose,
+        },
     )
 
 

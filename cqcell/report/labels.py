@@ -45,7 +45,6 @@ LABELS: dict[str, tuple[str, str | None]] = {
     "lattice.elements_left_out_crowded": ("cells left out (too crowded for the diameter)", None),
     "lattice.shortest_strut": ("shortest strut", "L"),
     "lattice.struts_shorter_than_diameter": ("struts shorter than their diameter", None),
-    "lattice.struts_overlapping_a_neighbour": ("struts overlapping a neighbour along their whole length", None),
     "lattice.checks.components": ("connected components", None),
     "lattice.checks.shortest_strut": ("shortest strut", "L"),
     "lattice.checks.dangling_inside": ("dangling nodes inside", None),
@@ -92,6 +91,7 @@ LABELS: dict[str, tuple[str, str | None]] = {
     "stl.union_hubs": ("nodes united with manifold3d", None),
     "stl.side_share": ("share of hulls and unions built by the side process", None),
     "stl.struts_merged_into_hubs": ("struts merged into hubs", None),
+    "stl.struts_overlapping_a_neighbour": ("struts overlapping a neighbour along their whole length", None),
     "stl.cavities_filled": ("enclosed voids filled", None),
     "stl.largest_cavity": ("largest void filled", "L"),
     # cells
