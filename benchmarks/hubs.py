@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -45,34 +44,24 @@ _STEPS = {
 
 
 def _graph(part, cell: float, offset: float, trim: bool):
-    """The run's graph, hub layout, hub jobs and fuzzy value, as :func:`cqcell.cad.fuse.fuse_lattice` makes them."""
+    """The run's graph, its boolean hub jobs, their fuzzy value and the count of nodes built face by face, as a run makes them."""
     from cqcell.cad import fuse as F
     from cqcell.config import Config
     from cqcell.inputs import prepare
     from cqcell.pipeline import _trim_plan, graph_stage, hub_layout_of, mesh_stage
-    from cqcell.truss.clear_cuts import cleared_layout
-    from cqcell.truss.crossings import crossing_pairs
-    from cqcell.truss.hubs import clean_nodes, end_rings, merged
 
     cfg = Config(cell_size=cell, offset=offset, trim=trim)
     cfg.validate()
     res = mesh_stage(prepare(part, cfg), cfg, {})
     graph_stage(res)
     g = res.graph
-    lay = hub_layout_of(res)
-    plan = _trim_plan(res, lay)
-    lay, _, blocked = cleared_layout(g.nodes, g.struts, g.radii_ends, lay, 1.0)
-    if blocked.any():
-        lay = dataclasses.replace(lay, labels=merged(lay.labels, g.struts[blocked]))
-    u = (g.nodes[g.struts[:, 1]] - g.nodes[g.struts[:, 0]]) / lay.length[:, None]
-    t, rho = end_rings(g.struts, g.radii_ends, lay.R, lay.length)
-    clean = clean_nodes(len(g.nodes), g.struts, lay.labels, lay.length, u, t, rho, F._HOLE_MARGIN)
-    cut = np.einsum("ij,ij->i", lay.M - g.nodes[g.struts[:, 0]], u)
-    clean |= crossing_pairs(len(g.nodes), g.struts, lay.labels, lay.length, u, t, rho, g.radii_ends, cut, F._HOLE_MARGIN)[0]
-    if plan is not None:
-        clean &= ~plan.forced
-    jobs = F._hub_jobs(g.nodes, g.struts, g.radii_ends, True, lay, clean, None, plan)
-    return g, jobs, 1e-6 * float(np.median(lay.length)), int(clean[np.unique(g.struts)].sum())
+    layout = hub_layout_of(res)
+    plan = _trim_plan(res, layout)
+    lay, frames, _, _ = F.build_plan(g.nodes, g.struts, g.radii_ends, layout=layout, trim=plan)
+    clean = np.zeros(len(g.nodes), dtype=bool)
+    clean[list(frames)] = True
+    jobs = F.hub_jobs(g.nodes, g.struts, g.radii_ends, True, lay, clean, None, plan)
+    return g, jobs, 1e-6 * float(np.median(lay.length)), len(frames)
 
 
 def _timed_steps(acc: collections.Counter):

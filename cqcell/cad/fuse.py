@@ -348,6 +348,56 @@ def serial_kernel(serial: bool = True) -> None:
     _PARALLEL = not serial
 
 
+def build_plan(
+    nodes: np.ndarray,
+    struts: np.ndarray,
+    radii_ends: np.ndarray,
+    with_nodes: bool = True,
+    node_scale: float = 1.3,
+    layout: HubLayout | None = None,
+    direct: bool = True,
+    seams: dict[int, np.ndarray] | None = None,
+    trim: TrimPlan | None = None,
+    crossings: bool = True,
+) -> tuple[HubLayout, dict[int, tuple], np.ndarray | None, dict]:
+    """What :func:`fuse_lattice` builds how: its hub layout, the nodes built face by face, and their end rings.
+
+    Returns
+    -------
+    layout : HubLayout
+        Cut points cleared of the struts they overlapped, and hubs merged where no cut clears them.
+    frames : dict
+        Node -> sphere frame, for each node built face by face; every other node is in a boolean hub
+        (:func:`hub_jobs` of the nodes not in ``frames``).
+    t : (m, 2) float or None
+        End rings' axial distances (:func:`~cqcell.truss.hubs.end_rings`), None without direct nodes.
+    partner : dict
+        The crossing pairs (:func:`~cqcell.truss.crossings.crossing_pairs`).
+    """
+    lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
+    # A middle disc that another strut of its hub covers in part is not the disc the neighbour's half ends in, and
+    # the glue cannot join them (on a filleted block's squeezed diamond cells it gave two solids, and the full
+    # boolean that joined them took 92 s): such struts are cut where they part, or else their two hubs are one.
+    lay, _, blocked = cleared_layout(nodes, struts, radii_ends, lay, 1.0)
+    if blocked.any():
+        lay = dataclasses.replace(lay, labels=merged(lay.labels, struts[blocked]))
+    frames: dict[int, tuple] = {}  # nodes built face by face, with their sphere frames
+    t, partner = None, {}
+    if direct and with_nodes:
+        u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
+        t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
+        prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
+        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
+        if crossings:
+            cut = np.einsum("ij,ij->i", lay.M - nodes[struts[:, 0]], u)
+            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, _HOLE_MARGIN)
+            clean |= paired
+        if trim is not None:
+            clean &= ~trim.forced
+        frames = sphere_frames(struts, u, t, rho, clean, prefer)
+    return lay, frames, t, partner
+
+
 def fuse_lattice(
     nodes: np.ndarray,
     struts: np.ndarray,
@@ -410,27 +460,7 @@ def fuse_lattice(
     -------
     FuseResult
     """
-    lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
-    # A middle disc that another strut of its hub covers in part is not the disc the neighbour's half ends in, and
-    # the glue cannot join them (on a filleted block's squeezed diamond cells it gave two solids, and the full
-    # boolean that joined them took 92 s): such struts are cut where they part, or else their two hubs are one.
-    lay, _, blocked = cleared_layout(nodes, struts, radii_ends, lay, 1.0)
-    if blocked.any():
-        lay = dataclasses.replace(lay, labels=merged(lay.labels, struts[blocked]))
-    frames: dict[int, tuple] = {}  # nodes built face by face, with their sphere frames
-    t, partner = None, {}
-    if direct and with_nodes:
-        u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
-        t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
-        prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
-        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
-        if crossings:
-            cut = np.einsum("ij,ij->i", lay.M - nodes[struts[:, 0]], u)
-            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, _HOLE_MARGIN)
-            clean |= paired
-        if trim is not None:
-            clean &= ~trim.forced
-        frames = sphere_frames(struts, u, t, rho, clean, prefer)
+    lay, frames, t, partner = build_plan(nodes, struts, radii_ends, with_nodes, node_scale, layout, direct, seams, trim, crossings)
     if idle is not None:
         idle = _once(idle)  # the build may start again, with every hub by boolean
     try:
@@ -456,7 +486,7 @@ def _once(fn: Callable[[], None]) -> Callable[[], None]:
     return call
 
 
-def _hub_jobs(
+def hub_jobs(
     nodes, struts, radii_ends, with_nodes, lay: HubLayout, clean: np.ndarray, seams: dict | None = None, trim: TrimPlan | None = None
 ) -> list:
     """One job per hub that has a node not built directly: its spheres (with a seam direction, if any) and the half-struts that leave it.
@@ -516,7 +546,7 @@ def _fuse(
     for _ in range(3):
         clean = np.zeros(len(nodes), dtype=bool)
         clean[list(frames)] = True
-        jobs = _hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams, trim)
+        jobs = hub_jobs(nodes, struts, radii_ends, with_nodes, lay, clean, seams, trim)
         total = len(jobs) + len(frames)
         batch = _Hubs(engine, jobs, fuzzy)
         if idle is not None and batch.batch is None:
