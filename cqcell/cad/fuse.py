@@ -157,13 +157,13 @@ def _keeps_rings(shape: TopoDS_Shape, rings: np.ndarray | None) -> bool:
     return True
 
 
-def _rings(spheres, stubs) -> np.ndarray:
+def _rings(balls, stubs) -> np.ndarray:
     """(k, 8): the middle circle of each uncut half-strut that leaves the hub: centre ``m`` (3), unit axis (3), radius, tolerance.
 
-    A strut wholly inside the hub starts at a sphere's centre, where its disc
-    is covered; so is one whose circle reaches into a sphere.
+    ``balls`` are the hub's spheres as (centre (3,), radius). A strut wholly
+    inside the hub starts at a sphere's centre, where its disc is covered;
+    so is one whose circle reaches into a sphere.
     """
-    balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
     out = []
     for st in stubs:
         if len(st) > 4 and st[4]:
@@ -304,10 +304,10 @@ def build_hub(spheres, stubs, fuzzy: float) -> TopoDS_Shape:
     """
     fallback = None
     discs = _middle_discs(spheres, stubs)
-    rings = _rings(spheres, stubs)
+    balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
+    rings = _rings(balls, stubs)
     # A sphere cut both by trim planes and by a neighbour's circle that the cuts keep leaves the reader the most room
     # to go wrong: the three such hubs of the plate that read back wrongly, of 64 (and 194 merged hubs with cuts).
-    balls = [(np.asarray(sp[0], float), float(sp[1])) for sp in spheres]
     cut_merged = any(
         len(sp) > 3 and len(sp[3]) and kept_sphere_cuts(*balls[i], balls[:i] + balls[i + 1 :], sp[3]) for i, sp in enumerate(spheres)
     )
