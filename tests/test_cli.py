@@ -330,10 +330,24 @@ def test_ctrl_c_during_the_brep_stops_cleanly(tmp_path, group):
 
 
 def _run_in_session(args: list[str]) -> subprocess.Popen:
-    """``cqcell run *args`` as a terminal's foreground job would run it: its own process group, stderr read back."""
-    return subprocess.Popen(
-        [sys.executable, "-m", "cqcell", "run", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
+    """``cqcell run *args`` as a terminal's foreground job would run it: its own process group, stderr read back.
+
+    A shell that starts the tests in the background sets SIGINT to ignored for
+    them, and the run would inherit that across exec and finish regardless
+    (exit 0): the run starts with SIGINT's default handling, as a foreground
+    job has it.
+    """
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # a handler, not SIG_IGN: exec resets it
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-m", "cqcell", "run", *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def _spawned(proc: subprocess.Popen, count: int) -> list[int]:
