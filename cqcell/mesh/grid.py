@@ -95,20 +95,18 @@ def locate(points: np.ndarray, uv: np.ndarray, faces: np.ndarray, eps: float = 1
     kl = np.clip(np.floor((lo - origin) / h).astype(np.int64), 0, None)
     kh = np.floor((hi - origin) / h).astype(np.int64)
     kh[:, 0] = np.minimum(kh[:, 0], nx - 1)
-    cand_t, cand_p = [], []
-    for ti in range(len(faces)):
-        if kh[ti, 0] < kl[ti, 0] or kh[ti, 1] < kl[ti, 1]:
-            continue
-        for row in range(kl[ti, 1], kh[ti, 1] + 1):
-            s = np.searchsorted(sorted_lin, kl[ti, 0] + nx * row, side="left")
-            e = np.searchsorted(sorted_lin, kh[ti, 0] + nx * row, side="right")
-            if e > s:
-                cand_p.append(order[s:e])
-                cand_t.append(np.full(e - s, ti))
-    if not cand_p:
+    # Every (triangle, bin row) pair it spans, in triangle order, then the points of each row's bin range.
+    tv = np.flatnonzero((kh[:, 0] >= kl[:, 0]) & (kh[:, 1] >= kl[:, 1]))
+    rows = kh[tv, 1] - kl[tv, 1] + 1
+    pt = np.repeat(tv, rows)
+    row = kl[pt, 1] + np.arange(len(pt)) - np.repeat(np.cumsum(rows) - rows, rows)
+    s = np.searchsorted(sorted_lin, kl[pt, 0] + nx * row, side="left")
+    e = np.searchsorted(sorted_lin, kh[pt, 0] + nx * row, side="right")
+    count = np.maximum(e - s, 0)
+    if not count.any():
         return tri_out, bary_out
-    cp = np.concatenate(cand_p)
-    ct = np.concatenate(cand_t)
+    ct = np.repeat(pt, count)
+    cp = order[np.repeat(s - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))]
     p = points[cp]
     a, b, c = a[ct], b[ct], c[ct]
     det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])

@@ -37,7 +37,7 @@ def corner_energy(x: np.ndarray, quads: np.ndarray, normals: np.ndarray, L: floa
     to the last bit.
     """
     q = quads.T  # (4, q): corner k of every quad
-    p, a, b = q, np.roll(q, -1, axis=0), np.roll(q, 1, axis=0)
+    p, a, b = q, q[[1, 2, 3, 0]], q[[3, 0, 1, 2]]  # each corner, the next and the one before
     X, N = x.T, normals.T  # (3, n): one coordinate at a time, so that every product below runs on contiguous rows
     xp = X[:, p]
     u, v, n = X[:, a] - xp, X[:, b] - xp, N[:, p]  # (3, 4, q)
@@ -49,11 +49,13 @@ def corner_energy(x: np.ndarray, quads: np.ndarray, normals: np.ndarray, L: floa
     s = (w[0] * n[0] + w[2] * n[2] + w[1] * n[1]) * inv
     short = np.maximum(SINE_FLOOR - s, 0.0)
     e = nu / L - 1.0
+    # Summed corner by corner (each row as np.sum sums it), as the sums always ran.
+    cc, ss, ee = ((t * t).sum(axis=1).tolist() for t in (c, short, e))
     total = 0.0
-    for k in range(4):  # corner by corner, as the sums always ran
-        total += float(np.sum(c[k] * c[k]))
-        total += BARRIER * float(np.sum(short[k] * short[k]))
-        total += weight * float(np.sum(e[k] * e[k]))
+    for k in range(4):
+        total += cc[k]
+        total += BARRIER * ss[k]
+        total += weight * ee[k]
     ds = (-2 * BARRIER) * short
     c2 = 2 * c
     cu, cv, su, sv = c / nu**2, c / nv**2, s / nu**2, s / nv**2

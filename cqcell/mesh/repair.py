@@ -81,6 +81,9 @@ def merge_triangle_pairs(
     # much faster than linearly, so the bands of triangles are matched one at a time.
     matching = set()
     for part in nx.connected_components(graph):
+        if len(part) == 2:  # one pair alone, as nine in ten are: it is its own matching
+            matching.add(tuple(part))
+            continue
         matching |= nx.max_weight_matching(graph.subgraph(part), maxcardinality=True)
     chosen = np.array(sorted(graph.edges[u, v]["pair"] for u, v in matching), dtype=np.int64)
     used = np.zeros(len(tris), dtype=bool)
