@@ -94,35 +94,19 @@ def lattice_mesh(
         v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments, engine, trim)
         # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
         v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
-        mesh = trimesh.Trimesh(v, f, process=False)
-        check = check_mesh(mesh, bodies)
-        if check.degenerate:
+        if flat_faces(v, f).any():
             # Hulls of squeezed cells can hold needles too: search the whole mesh once.
             v, f = _float32_safe(v, f, length)
-            mesh = trimesh.Trimesh(v, f, process=False)
-            check = check_mesh(mesh, bodies)
-        mesh, check, info["crumbs_removed"], info["loose_removed"] = without_strays(mesh, check, bodies, length, trim is not None)
-        if check.ok:
-            return _filled(mesh, check, bodies, {"method": "stitched"} | info)
-        reason, overlapping = f"its check failed ({check.as_dict()})", info["struts_overlapping_a_neighbour"]
+        mesh, info = _finished(trimesh.Trimesh(v, f, process=False), bodies, length, trim is not None, {"method": "stitched"} | info)
+        if info["check"].ok:
+            return mesh, info
+        reason, overlapping = f"its check failed ({info['check'].as_dict()})", info["struts_overlapping_a_neighbour"]
     except StitchError as exc:
         reason, overlapping = str(exc), exc.overlapping
     log.warning("the stitched lattice mesh was not used: %s; uniting all struts in one batch instead", reason)
     man = lattice_manifold(nodes, struts, radii_ends, layout.R if with_nodes else None, segments, trim)
-    mesh = clean_mesh(man, length)
-    mesh, check, crumbs, loose = without_strays(mesh, check_mesh(mesh, bodies), bodies, length, trim is not None)
-    return _filled(
-        mesh,
-        check,
-        bodies,
-        {
-            "method": "batch union",
-            "stitch_failure": reason,
-            "struts_overlapping_a_neighbour": overlapping,
-            "crumbs_removed": crumbs,
-            "loose_removed": loose,
-        },
-    )
+    info = {"method": "batch union", "stitch_failure": reason, "struts_overlapping_a_neighbour": overlapping}
+    return _finished(clean_mesh(man, length), bodies, length, trim is not None, info)
 
 
 #: Shells enclosing less than this many strut lengths cubed, of either sign, are crumbs of the union, not material.
@@ -134,7 +118,18 @@ LOOSE = 1e-3
 def without_strays(
     mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, length: float, trimmed: bool
 ) -> tuple[trimesh.Trimesh, MeshCheck, int, int]:
-    """The mesh without crumbs and, when ``trimmed``, without loose pieces; checked again; and how many of each went.
+    """The mesh without crumbs and, when ``trimmed``, without loose pieces (:func:`stray_shells`); checked again; and how many of each went."""
+    if check.bodies <= bodies and not check.cavities:
+        return mesh, check, 0, 0
+    check, stats = shell_check(mesh, bodies)
+    drop, check, crumbs, loose = stray_shells(check, stats, bodies, length, trimmed)
+    if drop.any():
+        mesh = _without_shells(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), stats.face_shell, drop)
+    return mesh, check, crumbs, loose
+
+
+def stray_shells(check: MeshCheck, stats: ShellStats, bodies: int, length: float, trimmed: bool) -> tuple[np.ndarray, MeshCheck, int, int]:
+    """The crumbs and, when ``trimmed``, the loose pieces among a mesh's shells: (s,) bool, the check without them, and how many of each.
 
     Crumbs are shells of no volume (:data:`CRUMB`, either sign): manifold3d
     leaves them where trimmed pieces meet at a node's centre, on the revolved
@@ -149,52 +144,73 @@ def without_strays(
     the run fell back to the untrimmed lattice. Such a piece would print
     loose, so it goes, if the mesh then passes its check.
 
-    The mesh is searched only when the check counts more bodies or voids
-    than expected, and its shells are found once for both.
+    ``check`` and ``stats`` are :func:`shell_check`'s; the shells are looked
+    at only when it counts more bodies or voids than expected.
     """
+    drop = np.zeros(len(stats.faces), dtype=bool)
     if check.bodies <= bodies and not check.cavities:
-        return mesh, check, 0, 0
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    f = np.asarray(mesh.faces, dtype=np.int64)
-    shell, signed = _shells(v, f)
-    enclosed = np.bincount(shell, weights=signed, minlength=len(v))
-    present = np.zeros(len(enclosed), dtype=bool)
-    present[shell] = True
+        return drop, check, 0, 0
+    enclosed = stats.volume
+    present = stats.faces > 0
     crumb = present & (np.abs(enclosed) < CRUMB * length**3)
     crumbs = int(np.count_nonzero(crumb))
     if crumbs:
         log.info("left out %d shell(s) of the union that enclose no volume", crumbs)
-        mesh = _without_shells(v, f, shell, crumb)
-        check = check_mesh(mesh, bodies)
+        drop |= crumb
+        check = stats.check(bodies, drop)
     if not trimmed or check.bodies <= bodies:
-        return mesh, check, crumbs, 0
+        return drop, check, crumbs, 0
     outward = np.flatnonzero(present & ~crumb & (enclosed > 0))
     extra = outward[np.argsort(-enclosed[outward])][bodies:]
     if not len(extra) or enclosed[extra].max() >= LOOSE * length**3:
-        return mesh, check, crumbs, 0
-    drop = crumb.copy()
-    drop[extra] = True
-    kept = _without_shells(v, f, shell, drop)
-    again = check_mesh(kept, bodies)
+        return drop, check, crumbs, 0
+    with_loose = drop.copy()
+    with_loose[extra] = True
+    again = stats.check(bodies, with_loose)
     if not again.ok:
-        return mesh, check, crumbs, 0
+        return drop, check, crumbs, 0
     log.info("left out %d loose piece(s) that the trim cuts parted from the lattice", len(extra))
-    return kept, again, crumbs, len(extra)
+    return with_loose, again, crumbs, len(extra)
 
 
-def _filled(mesh: trimesh.Trimesh, check: MeshCheck, bodies: int, info: dict) -> tuple[trimesh.Trimesh, dict]:
-    """The mesh without its cavity shells (voids enclosed by the lattice), checked again; ``info`` gains the count."""
-    if not check.cavities:
-        return mesh, info | {"check": check, "cavities_filled": 0}
-    filled, largest, _ = without_cavity_shells(mesh)
-    again = check_mesh(filled, bodies)
-    if not again.ok or again.cavities:
-        return mesh, info | {"check": check, "cavities_filled": 0}
-    return filled, info | {"check": again, "cavities_filled": check.cavities, "largest_cavity": largest}
+def _finished(mesh: trimesh.Trimesh, bodies: int, length: float, trimmed: bool, info: dict) -> tuple[trimesh.Trimesh, dict]:
+    """The mesh without its crumbs, loose pieces (:func:`stray_shells`) and cavity shells (voids the lattice encloses).
+
+    All three are whole shells, so one check of the mesh counts them, and the
+    check of what is left follows from it; the mesh is rebuilt once. ``info``
+    gains ``check``, the counts and the largest filled void's extent.
+    """
+    check, stats = shell_check(mesh, bodies)
+    drop, check, info["crumbs_removed"], info["loose_removed"] = stray_shells(check, stats, bodies, length, trimmed)
+    info |= {"check": check, "cavities_filled": 0}
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    if check.ok and check.cavities:
+        voids = (stats.faces > 0) & ~drop & (stats.volume <= 0)
+        again = stats.check(bodies, drop | voids)
+        if again.ok and not again.cavities:
+            largest = _largest_extent(v, f, stats.face_shell, voids)
+            info |= {"check": again, "cavities_filled": check.cavities, "largest_cavity": largest}
+            return _without_shells(v, f, stats.face_shell, drop | voids), info
+    return (_without_shells(v, f, stats.face_shell, drop) if drop.any() else mesh), info
 
 
-def _shells(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndarray, np.ndarray]:
-    """The shell (connected piece) of each face (f,) int, and each face's signed volume term (f,) float.
+def _largest_extent(v: np.ndarray, f: np.ndarray, shell: np.ndarray, which: np.ndarray) -> float:
+    """The largest bounding-box side among the shells ``which`` ((s,) bool) of the faces ``f`` (shell per face ``shell``); 0 for none."""
+    sel = np.flatnonzero(which[shell])
+    if not len(sel):
+        return 0.0
+    # Each shell's extent from its faces' corner boxes, in one pass (a pass over all faces per shell took seconds).
+    corners = v[f[sel]]  # (k, 3, 3)
+    order = np.argsort(shell[sel], kind="stable")
+    by_shell = shell[sel][order]
+    starts = np.flatnonzero(np.r_[True, by_shell[1:] != by_shell[:-1]])
+    extent = np.maximum.reduceat(corners.max(axis=1)[order], starts) - np.minimum.reduceat(corners.min(axis=1)[order], starts)
+    return float(extent.max())
+
+
+def _shells(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20, per_vertex: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The shell (connected piece) of each face (f,) int (``per_vertex``: of each vertex (v,) int), and each face's signed volume term (f,) float.
 
     Two edges per face connect its corners; the volume terms are summed a
     chunk at a time, so that no array of three corners per face is held.
@@ -209,7 +225,7 @@ def _shells(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndar
     for s in range(0, len(f), chunk):
         p0, p1, p2 = (gather(v, f[s : s + chunk, k]) for k in range(3))
         signed[s : s + chunk] = np.einsum("ij,ij->i", p0, cross_rows(p1, p2)) / 6.0
-    return label[f[:, 0]], signed
+    return (label if per_vertex else label[f[:, 0]]), signed
 
 
 def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> tuple[trimesh.Trimesh, float, int]:
@@ -223,16 +239,8 @@ def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> 
     shell, signed = _shells(v, f)
     enclosed = np.bincount(shell, weights=signed, minlength=len(v))
     inward = (enclosed < 0) & (-enclosed < max_volume)
-    sel = np.flatnonzero(inward[shell])
-    if not len(sel):
-        return _without_shells(v, f, shell, inward), 0.0, 0
-    # Each dropped shell's extent from its faces' corner boxes, in one pass (a pass over all faces per shell took seconds).
-    corners = v[f[sel]]  # (k, 3, 3)
-    order = np.argsort(shell[sel], kind="stable")
-    by_shell = shell[sel][order]
-    starts = np.flatnonzero(np.r_[True, by_shell[1:] != by_shell[:-1]])
-    extent = np.maximum.reduceat(corners.max(axis=1)[order], starts) - np.minimum.reduceat(corners.min(axis=1)[order], starts)
-    return _without_shells(v, f, shell, inward), float(extent.max()), len(starts)
+    count = int(np.count_nonzero(inward & (np.bincount(shell, minlength=len(enclosed)) > 0)))
+    return _without_shells(v, f, shell, inward), _largest_extent(v, f, shell, inward), count
 
 
 def cavity_floors(mesh: trimesh.Trimesh) -> np.ndarray:
@@ -536,20 +544,70 @@ def to_trimesh(man: m3.Manifold) -> trimesh.Trimesh:
     )
 
 
-def _run_lengths(keys: np.ndarray) -> np.ndarray:
-    """How often each distinct value of ``keys`` (k,) int occurs, sorting ``keys`` in place (sort-based; hashing is slower here)."""
+def _runs(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each run of equal values starts in ``keys`` (k,) int, sorted in place, and its length (sort-based; hashing is slower here)."""
     keys.sort()
-    return np.diff(np.flatnonzero(np.r_[True, keys[1:] != keys[:-1], True]))
+    starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1], True])
+    return starts[:-1], np.diff(starts)
 
 
 def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
-    """Edge use, winding, bodies, volume and degenerate faces of a triangle mesh.
+    """Edge use, winding, bodies, volume and degenerate faces of a triangle mesh (:func:`shell_check`)."""
+    return shell_check(mesh, expected_bodies)[0]
+
+
+@dataclass
+class ShellStats:
+    """What :func:`check_mesh` counts, per shell, so that the check of the mesh less some shells needs no second pass.
+
+    A shell is a connected piece of the mesh as a reader of the file sees it
+    (vertices of equal float32 coordinates joined): every edge, and so every
+    open, overused or twice-directed edge, lies in one shell.
+
+    Attributes
+    ----------
+    face_shell : (f,) int
+        The shell of each face.
+    volume : (s,) float
+        Signed volume each shell encloses (negative: wound inwards, a void).
+    faces, open_edges, overused_edges, twice_directed, degenerate : (s,) int
+    """
+
+    face_shell: np.ndarray
+    volume: np.ndarray
+    faces: np.ndarray
+    open_edges: np.ndarray
+    overused_edges: np.ndarray
+    twice_directed: np.ndarray
+    degenerate: np.ndarray
+
+    def check(self, expected_bodies: int, drop: np.ndarray | None = None) -> MeshCheck:
+        """The check of the mesh without the shells ``drop`` ((s,) bool, None: none)."""
+        keep = (self.faces > 0) if drop is None else (self.faces > 0) & ~drop
+        open_edges, overused = int(self.open_edges[keep].sum()), int(self.overused_edges[keep].sum())
+        bodies = int(np.count_nonzero(self.volume[keep] > 0))
+        return MeshCheck(
+            watertight=open_edges == 0 and overused == 0 and bool(keep.any()),
+            winding_consistent=not self.twice_directed[keep].any(),
+            bodies=bodies,
+            volume=float(self.volume[keep].sum()),
+            degenerate=int(self.degenerate[keep].sum()),
+            cavities=int(np.count_nonzero(keep)) - bodies,
+            open_edges=open_edges,
+            overused_edges=overused,
+            expected_bodies=expected_bodies,
+        )
+
+
+def shell_check(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> tuple[MeshCheck, ShellStats]:
+    """Edge use, winding, bodies, volume and degenerate faces of a triangle mesh, and the same per shell.
 
     Edges are counted as a reader of the file sees them, with vertices of
     equal float32 coordinates joined. Written with sorted integer edge keys
     so that it stays linear-time at millions of triangles. Winding is consistent when no directed edge
     occurs twice (two neighbours traversing their edge the same way). Degenerate faces are counted after
-    rounding to float32, as an STL stores them.
+    rounding to float32, as an STL stores them. A shell wound inwards (negative volume) bounds a void
+    enclosed by the solid: a cavity, not a body.
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
@@ -557,40 +615,35 @@ def check_mesh(mesh: trimesh.Trimesh, expected_bodies: int = 1) -> MeshCheck:
     rep = float32_twins(v)
     if (rep != np.arange(nv)).any():
         f = rep[f]  # the file's topology: a reader joins vertices with equal float32 coordinates
+    vertex_shell, signed = _shells(v, f, per_vertex=True)
+    face_shell = vertex_shell[f[:, 0]] if len(f) else np.zeros(0, np.int64)
+    ns = int(vertex_shell.max()) + 1 if nv else 0
     # Edge keys are built and sorted in place, one at a time: at millions of triangles each is 24 bytes a face.
+    # A key's smaller vertex (key // nv) gives its shell.
     a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
     key = np.minimum(a, b) * nv
     key += np.maximum(a, b)
-    counts = _run_lengths(key)
-    open_edges = int(np.count_nonzero(counts == 1))
-    overused = int(np.count_nonzero(counts > 2))
-    del counts
-    watertight = open_edges == 0 and overused == 0 and len(f) > 0
+    first, counts = _runs(key)
+    edge_shell = vertex_shell[key[first] // nv]
+    open_edges = np.bincount(edge_shell[counts == 1], minlength=ns)
+    overused = np.bincount(edge_shell[counts > 2], minlength=ns)
+    del first, counts, edge_shell
     np.multiply(a, nv, out=key)
     key += b
     del b
-    winding = bool((_run_lengths(key) == 1).all())
-    del key
-    shell, signed = _shells(v, f)
-    vol = float(signed.sum())
-    # A shell wound inwards (negative volume) bounds a void enclosed by the solid: a cavity, not a body.
-    shell_volume = np.bincount(shell, weights=signed, minlength=nv)
-    shells = np.flatnonzero(np.bincount(shell, minlength=nv))
-    bodies = int(np.count_nonzero(shell_volume[shells] > 0))
-    cavities = int(len(shells) - bodies)
-    del shell, signed
-    degenerate = int(np.count_nonzero(flat_faces(v, f)))
-    return MeshCheck(
-        watertight=bool(watertight),
-        winding_consistent=winding,
-        bodies=bodies,
-        volume=vol,
-        degenerate=degenerate,
-        cavities=cavities,
+    first, counts = _runs(key)
+    twice = np.bincount(vertex_shell[key[first[counts > 1]] // nv], minlength=ns)
+    del key, first, counts
+    stats = ShellStats(
+        face_shell=face_shell,
+        volume=np.bincount(face_shell, weights=signed, minlength=ns),
+        faces=np.bincount(face_shell, minlength=ns),
         open_edges=open_edges,
         overused_edges=overused,
-        expected_bodies=expected_bodies,
+        twice_directed=twice,
+        degenerate=np.bincount(face_shell[flat_faces(v, f)], minlength=ns),
     )
+    return stats.check(expected_bodies), stats
 
 
 def _reader_normals(tri: np.ndarray) -> np.ndarray:
