@@ -456,10 +456,10 @@ def _without_cells(res: Result, template, elements: np.ndarray, kept: float) -> 
 
 def hub_layout_of(res: Result):
     """Spheres, cut points and hubs of the graph, shared by the B-rep and the mesh."""
-    from .truss.hubs import hub_layout
+    from .truss.layout import lattice_layout
 
     g = res.graph
-    return hub_layout(g.nodes, g.struts, g.radii_ends, res.config.nodes is NodeMode.SPHERE, res.config.node_scale)
+    return lattice_layout(g.nodes, g.struts, g.radii_ends, res.config.nodes is NodeMode.SPHERE, res.config.node_scale)
 
 
 def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine: Engine | None = None) -> None:
@@ -477,6 +477,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     cfg, g, report = res.config, res.graph, res.report
     _guard_memory(len(g.struts), cfg.stl_only, report)
     layout = hub_layout_of(res)
+    report["lattice"]["nodes_grown_to_part_holes"] = layout.parted
     # One solid and one shell per connected piece; spheres that touch join pieces the graph keeps apart.
     pieces = lattice_n = lattice_pieces(len(g.nodes), g.struts, layout.labels)
     skinned = None
@@ -940,10 +941,10 @@ def check_cell(cfg: Config) -> None:
 def _write_beams(res: Result, path: Path) -> None:
     """``lattice_beams.3mf``, read back with lib3mf before it counts as written."""
     from .mesh_out.beams_3mf import read_beams_3mf, write_beams_3mf
-    from .truss.nodes import node_radii
+    from .truss.layout import lattice_layout
 
     g, cfg = res.graph, res.config
-    balls = node_radii(g.nodes, g.struts, g.radii_ends, cfg.node_scale) if cfg.nodes is NodeMode.SPHERE else None
+    balls = lattice_layout(g.nodes, g.struts, g.radii_ends, True, cfg.node_scale).R if cfg.nodes is NodeMode.SPHERE else None
     with _timed(res.report, "write_beams"):
         write_beams_3mf(path, g.nodes, g.struts, g.radii_ends, balls, cfg.units.value)
         back = read_beams_3mf(path)

@@ -23,7 +23,7 @@ from .errors import CadError, InputError
 from .skin import Refined, SkinPlan, drain_points, plan, refine, skin_frames, skin_struts, slab_mesh, without_pinches
 from .surface.distance import depth_inside
 from .truss.graph import LatticeGraph
-from .truss.hubs import hub_layout
+from .truss.layout import lattice_layout
 
 if TYPE_CHECKING:
     from .mesh_out.stl import MeshCheck
@@ -83,7 +83,7 @@ def embed(surface, g: LatticeGraph, cfg: Config, p: SkinPlan) -> int:
     moved = np.zeros(len(g.nodes), dtype=bool)
     for _ in range(4):
         # Moving a node changes its struts' angles and so its sphere: repeat until every sphere fits.
-        reach = hub_layout(g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale).R.copy()
+        reach = lattice_layout(g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale).R.copy()
         # Without spheres a strut's own end disc reaches its radius from the node.
         np.maximum.at(reach, g.struts[:, 0], g.radii_ends[:, 0])
         np.maximum.at(reach, g.struts[:, 1], g.radii_ends[:, 1])

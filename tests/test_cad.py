@@ -17,7 +17,7 @@ from cqcell.engine import Engine
 from cqcell.mesh_out.stl import check_mesh, clean_mesh, lattice_manifold, lattice_mesh, write_mesh
 from cqcell.truss.diameter import assign_radii
 from cqcell.truss.graph import build_graph
-from cqcell.truss.hubs import hub_layout
+from cqcell.truss.layout import lattice_layout
 from cqcell.truss.templates import get_template, load_library
 
 from .conftest import admesh_fields
@@ -56,7 +56,7 @@ def test_step_round_trip_and_stl_checks(tmp_path):
     assert "SI_UNIT(.MILLI.,.METRE.)" in step.read_text(errors="ignore")
     chk = check_step(step, res.volume)
     assert chk["ok"], chk
-    mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, hub_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True)
+    mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, lattice_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True)
     assert how["method"] == "stitched"
     c = check_mesh(mesh)
     assert c.ok and c.open_edges == 0 and c.overused_edges == 0 and c.bodies == 1
@@ -87,7 +87,7 @@ def test_step_round_trip_and_stl_checks(tmp_path):
 def test_stitched_mesh_matches_one_batch_union(name, with_nodes):
     """Node-by-node stitching gives a closed, one-body mesh of the batch union's volume, for every cell."""
     g = _graph(name, n=2)
-    lay = hub_layout(g.nodes, g.struts, g.radii_ends, with_nodes, 1.3)
+    lay = lattice_layout(g.nodes, g.struts, g.radii_ends, with_nodes, 1.3)
     mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, lay, with_nodes)
     if with_nodes:
         assert how["method"] == "stitched", how
@@ -105,7 +105,7 @@ def test_prusa_slicer_slices_the_mesh(tmp_path, suffix):
     g = _graph("bcc", n=2, d=0.15)
     g.nodes *= 10.0  # 10 mm cells
     g.radii_ends *= 10.0
-    mesh, _ = lattice_mesh(g.nodes, g.struts, g.radii_ends, hub_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True)
+    mesh, _ = lattice_mesh(g.nodes, g.struts, g.radii_ends, lattice_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True)
     path = tmp_path / f"l.{suffix}"
     write_mesh(mesh, path)
     gcode = tmp_path / "l.gcode"
@@ -232,7 +232,7 @@ def test_3mf_reads_back_with_units_and_the_same_solid(tmp_path, units, unit_name
     import trimesh
 
     g = _graph("bcc", n=2)
-    mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, hub_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True)
+    mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, lattice_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True)
     path = tmp_path / "l.3mf"
     write_mesh(mesh, path, units, how["check"])
     back = trimesh.load(path, force="mesh")

@@ -179,11 +179,13 @@ def test_a_strut_crossed_at_both_ends_is_split_between_its_crossings():
     assert _precise_volume(a.shape) == pytest.approx(_precise_volume(b.shape), rel=1e-6)
 
 
-def test_cones_that_cross_stay_boolean_hubs():
+def test_cones_that_cross_stay_boolean_hubs_unless_their_sphere_grows_to_part_them():
     nodes, struts, radii = _vee(31)
     radii = np.array([[0.04, 0.03], [0.04, 0.03]])
-    r = fuse_lattice(nodes, struts, radii)
+    r = fuse_lattice(nodes, struts, radii, layout=hub_layout(nodes, struts, radii, True, 1.3))  # spheres at their cap
     assert r.hubs == 1 and count(r.shape, TopAbs_SOLID) == 1 and is_valid(r.shape)
+    grown = fuse_lattice(nodes, struts, radii)
+    assert grown.hubs == 0 and count(grown.shape, TopAbs_SOLID) == 1 and is_valid(grown.shape)
 
 
 def test_a_crossing_reads_back_from_step_as_the_same_solid(tmp_path):

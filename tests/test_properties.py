@@ -18,7 +18,7 @@ from cqcell.surface.load import surface_from_triangles
 from cqcell.surface.sampling import sample
 from cqcell.truss.diameter import assign_radii
 from cqcell.truss.graph import build_graph, check_graph, struts_within
-from cqcell.truss.hubs import hub_layout
+from cqcell.truss.layout import lattice_layout
 from cqcell.truss.templates import get_template
 
 from .conftest import grid_tris
@@ -44,7 +44,7 @@ def _check_pipeline(tris, L, D, crit, with_stl=False):
     assign_radii(g, None, 0.1 * L, 1)
     assert check_graph(g).components == 1
     if with_stl:
-        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, hub_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True, 12)
+        mesh, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, lattice_layout(g.nodes, g.struts, g.radii_ends, True, 1.3), True, 12)
         assert how["method"] == "stitched", how
         assert check_mesh(mesh).ok
 

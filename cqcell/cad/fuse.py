@@ -41,7 +41,8 @@ from OCP.TopTools import TopTools_ListOfShape
 from ..errors import CadError
 from ..truss.clear_cuts import cleared_layout
 from ..truss.crossings import crossing_pairs
-from ..truss.hubs import HubLayout, clean_nodes, end_rings, hub_layout, merged
+from ..truss.hubs import HOLE_MARGIN, HubLayout, clean_nodes, end_rings, merged
+from ..truss.layout import lattice_layout
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import cut_seam_frame, kept_sphere_cuts, material_seam_frame, reads_back, seam_broken
@@ -79,7 +80,6 @@ class FuseResult:
 
 
 _PARALLEL = True  # OCCT's own threads; off inside hub workers, which are the parallelism
-_HOLE_MARGIN = 0.005  # radians between strut holes on a directly built sphere; any gap is valid B-rep
 
 
 def fuse_shapes(shapes: list[TopoDS_Shape], glue=None, fuzzy: float = 0.0) -> TopoDS_Shape:
@@ -374,7 +374,7 @@ def build_plan(
     partner : dict
         The crossing pairs (:func:`~cqcell.truss.crossings.crossing_pairs`).
     """
-    lay = layout if layout is not None else hub_layout(nodes, struts, radii_ends, with_nodes, node_scale)
+    lay = layout if layout is not None else lattice_layout(nodes, struts, radii_ends, with_nodes, node_scale)
     # A middle disc that another strut of its hub covers in part is not the disc the neighbour's half ends in, and
     # the glue cannot join them (on a filleted block's squeezed diamond cells it gave two solids, and the full
     # boolean that joined them took 92 s): such struts are cut where they part, or else their two hubs are one.
@@ -387,10 +387,10 @@ def build_plan(
         u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / lay.length[:, None]
         t, rho = end_rings(struts, radii_ends, lay.R, lay.length)
         prefer = {v: hidden_seam_frames(d) for v, d in (seams or {}).items()}
-        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, _HOLE_MARGIN)
+        clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, HOLE_MARGIN)
         if crossings:
             cut = np.einsum("ij,ij->i", lay.M - nodes[struts[:, 0]], u)
-            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, _HOLE_MARGIN)
+            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, HOLE_MARGIN)
             clean |= paired
         if trim is not None:
             clean &= ~trim.forced

@@ -190,7 +190,7 @@ def write_report(out_dir, report: dict | None = None, preview: Preview | None = 
 def saved_preview(out: Path, report: dict) -> Preview | None:
     """The 3-D view's mesh rebuilt from a run's ``lattice.json`` (skins are not saved there)."""
     from ..mesh_out.preview import lattice_preview
-    from ..truss.nodes import node_radii
+    from ..truss.layout import lattice_layout
 
     if not (out / "lattice.json").exists():
         return None
@@ -201,7 +201,9 @@ def saved_preview(out: Path, report: dict) -> Preview | None:
         return None
     ends = np.array(lat["radii_ends"], float).reshape(-1, 2)
     cfg = report.get("config", {})
-    radius = node_radii(nodes, struts, ends, float(cfg.get("node_scale", 1.0))) if cfg.get("nodes", "sphere") == "sphere" else None
+    radius = (
+        lattice_layout(nodes, struts, ends, True, float(cfg.get("node_scale", 1.0))).R if cfg.get("nodes", "sphere") == "sphere" else None
+    )
     return lattice_preview(nodes, struts, ends, radius, units=cfg.get("units", "mm"))
 
 

@@ -56,6 +56,7 @@ LABELS: dict[str, tuple[str, str | None]] = {
     "lattice.relative_density_estimate": ("relative density, estimated", "pct"),
     "lattice.relative_density_measured": ("relative density, measured on the mesh", "pct"),
     "lattice.nodes_moved_into_skins": ("nodes moved into the skins", None),
+    "lattice.nodes_grown_to_part_holes": ("node spheres grown to part their strut holes", None),
     "lattice.pieces": ("separate pieces", None),
     # brep
     "brep.volume": ("solid volume", "V"),

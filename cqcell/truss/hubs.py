@@ -20,6 +20,9 @@ from scipy.spatial import cKDTree
 
 from .nodes import node_radii
 
+HOLE_MARGIN = 0.005
+"""Radians between strut holes on a sphere built face by face; any gap is valid B-rep."""
+
 
 @dataclass(frozen=True)
 class HubLayout:
@@ -41,6 +44,8 @@ class HubLayout:
         Length between A and B.
     labels : (n,) int
         Hub of each node.
+    parted : int
+        Nodes whose spheres grew past their size to part their strut holes (:mod:`~cqcell.truss.layout`).
     """
 
     R: np.ndarray
@@ -53,13 +58,16 @@ class HubLayout:
     length: np.ndarray
     free: np.ndarray
     labels: np.ndarray
+    parted: int = 0
 
     def split(self, struts: np.ndarray) -> np.ndarray:
         """(m,) bool: struts cut between two hubs (the others lie inside one hub)."""
         return self.labels[struts[:, 0]] != self.labels[struts[:, 1]]
 
 
-def hub_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, with_nodes: bool, node_scale: float) -> HubLayout:
+def hub_layout(
+    nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, with_nodes: bool, node_scale: float, R: np.ndarray | None = None
+) -> HubLayout:
     """Spheres, cut points and hub groups of a lattice.
 
     Parameters
@@ -71,8 +79,11 @@ def hub_layout(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray, wi
         Spheres at the nodes; without them half-struts start at the node.
     node_scale : float
         Smallest sphere radius over the node's largest strut radius.
+    R : (n,) float or None
+        Sphere radii to use instead of :func:`~cqcell.truss.nodes.node_radii`'s.
     """
-    R = node_radii(nodes, struts, radii_ends, node_scale) if with_nodes else np.zeros(len(nodes))
+    if R is None:
+        R = node_radii(nodes, struts, radii_ends, node_scale) if with_nodes else np.zeros(len(nodes))
     p, q = nodes[struts[:, 0]], nodes[struts[:, 1]]
     length = np.linalg.norm(q - p, axis=1)
     u = (q - p) / length[:, None]
