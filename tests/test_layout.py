@@ -9,8 +9,7 @@ from cqcell.cad.fuse import fuse_lattice
 from cqcell.cad.solids import count, is_valid
 from cqcell.mesh_out.stl import lattice_mesh
 from cqcell.truss.hubs import HOLE_MARGIN, clean_nodes, end_rings, hole_slack, holes_by_node, hub_layout
-from cqcell.truss.layout import boolean_nodes, lattice_layout
-from cqcell.truss.nodes import PARTING_GAP
+from cqcell.truss.layout import PARTING_GAP, boolean_nodes, lattice_layout
 
 R_STRUT = 0.1
 SPREAD = np.radians(32.0)  # the fan's struts this far apart: at the 3 r cap, the middle hole overlaps both others
