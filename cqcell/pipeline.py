@@ -941,10 +941,9 @@ def check_cell(cfg: Config) -> None:
 def _write_beams(res: Result, path: Path) -> None:
     """``lattice_beams.3mf``, read back with lib3mf before it counts as written."""
     from .mesh_out.beams_3mf import read_beams_3mf, write_beams_3mf
-    from .truss.layout import lattice_layout
 
     g, cfg = res.graph, res.config
-    balls = lattice_layout(g.nodes, g.struts, g.radii_ends, True, cfg.node_scale).R if cfg.nodes is NodeMode.SPHERE else None
+    balls = hub_layout_of(res).R if cfg.nodes is NodeMode.SPHERE else None
     with _timed(res.report, "write_beams"):
         write_beams_3mf(path, g.nodes, g.struts, g.radii_ends, balls, cfg.units.value)
         back = read_beams_3mf(path)

@@ -94,10 +94,12 @@ def lattice_mesh(
         v, f, info = stitched_lattice(nodes, struts, radii_ends, layout, with_nodes, segments, engine, trim)
         # Needles and caps come only from the boolean unions; hulls and tubes are built without them.
         v, f = _float32_safe(v, f, length, np.arange(len(f)) >= info.pop("first_union_face"))
-        if flat_faces(v, f).any():
+        counts = {"method": "stitched"} | info
+        mesh, info = _finished(trimesh.Trimesh(v, f, process=False), bodies, length, trim is not None, dict(counts))
+        if info["check"].degenerate:
             # Hulls of squeezed cells can hold needles too: search the whole mesh once.
             v, f = _float32_safe(v, f, length)
-        mesh, info = _finished(trimesh.Trimesh(v, f, process=False), bodies, length, trim is not None, {"method": "stitched"} | info)
+            mesh, info = _finished(trimesh.Trimesh(v, f, process=False), bodies, length, trim is not None, dict(counts))
         if info["check"].ok:
             return mesh, info
         reason, overlapping = f"its check failed ({info['check'].as_dict()})", info["struts_overlapping_a_neighbour"]
