@@ -390,7 +390,7 @@ def build_plan(
         clean = clean_nodes(len(nodes), struts, lay.labels, lay.length, u, t, rho, HOLE_MARGIN)
         if crossings:
             cut = np.einsum("ij,ij->i", lay.M - nodes[struts[:, 0]], u)
-            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, HOLE_MARGIN)
+            paired, partner = crossing_pairs(len(nodes), struts, lay.labels, lay.length, u, t, rho, radii_ends, cut, HOLE_MARGIN, clean)
             clean |= paired
         if trim is not None:
             clean &= ~trim.forced

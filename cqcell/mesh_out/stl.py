@@ -241,8 +241,7 @@ def without_cavity_shells(mesh: trimesh.Trimesh, max_volume: float = np.inf) -> 
     shell, signed = _shells(v, f)
     enclosed = np.bincount(shell, weights=signed, minlength=len(v))
     inward = (enclosed < 0) & (-enclosed < max_volume)
-    count = int(np.count_nonzero(inward & (np.bincount(shell, minlength=len(enclosed)) > 0)))
-    return _without_shells(v, f, shell, inward), _largest_extent(v, f, shell, inward), count
+    return _without_shells(v, f, shell, inward), _largest_extent(v, f, shell, inward), int(np.count_nonzero(inward))
 
 
 def cavity_floors(mesh: trimesh.Trimesh) -> np.ndarray:

@@ -36,6 +36,7 @@ def crossing_pairs(
     radii_ends: np.ndarray,
     cut: np.ndarray,
     margin: float,
+    clean: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[tuple[int, int], tuple[int, int]]]:
     """Nodes whose overlapping strut holes all come in separable pairs, and the pairs.
 
@@ -56,6 +57,9 @@ def crossing_pairs(
         Axial distance of each strut's cut point from its first node.
     margin : float
         Radians kept between holes that do not overlap.
+    clean : (n,) bool or None
+        Nodes already known to be clean (:func:`~cqcell.truss.hubs.clean_nodes` with the same
+        ``margin``): their holes do not overlap, so they are not looked at.
 
     Returns
     -------
@@ -73,7 +77,7 @@ def crossing_pairs(
     cylinder = np.abs(radii_ends[:, 0] - radii_ends[:, 1]) <= 1e-9 * radii_ends.max(axis=1)
     short = t.sum(axis=1) > 0.98 * length
     for v, dirs, alpha, se in holes_by_node(struts, u, t, rho):
-        if len(se) < 2 or sizes[labels[v]] != 1 or short[se[:, 0]].any():
+        if (clean is not None and clean[v]) or len(se) < 2 or sizes[labels[v]] != 1 or short[se[:, 0]].any():
             continue
         sep, slack = hole_slack(dirs, alpha)
         near = slack < margin

@@ -43,7 +43,7 @@ def boolean_nodes(nodes: np.ndarray, struts: np.ndarray, radii_ends: np.ndarray,
     t, rho = end_rings(struts, radii_ends, layout.R, layout.length)
     clean = clean_nodes(n, struts, layout.labels, layout.length, u, t, rho, HOLE_MARGIN)
     cut = np.einsum("ij,ij->i", layout.M - nodes[struts[:, 0]], u)
-    paired, _ = crossing_pairs(n, struts, layout.labels, layout.length, u, t, rho, radii_ends, cut, HOLE_MARGIN)
+    paired, _ = crossing_pairs(n, struts, layout.labels, layout.length, u, t, rho, radii_ends, cut, HOLE_MARGIN, clean)
     alone = np.bincount(layout.labels, minlength=n)[layout.labels] == 1
     used = np.zeros(n, dtype=bool)
     used[struts.ravel()] = True
