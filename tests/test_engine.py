@@ -187,13 +187,14 @@ def hub_lattice():
     from cqcell.mesh_out.stl import lattice_mesh
     from cqcell.pipeline import graph_stage, hub_layout_of, mesh_stage, prepare
 
-    cfg = Config(cell_size=0.5, offset=0.4, cell="thesis", angle_criterion=1.0, sample_length=0.1, strut_diameter=0.05)
+    # Spheres of 3 r that touch make hubs of several nodes; the other nodes are hulls, clean or with crossing pairs.
+    cfg = Config(cell_size=0.5, offset=0.4, cell="thesis", angle_criterion=1.0, sample_length=0.1, strut_diameter=0.1, node_scale=3.0)
     res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
     graph_stage(res)
     g = res.graph
     layout = hub_layout_of(res)
     here, how = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True)
-    assert how["method"] == "stitched" and how["union_hubs"] > 8 and how["side_share"] == 0
+    assert how["method"] == "stitched" and how["union_hubs"] > 8 and how["paired_nodes"] > 8 and how["side_share"] == 0
     return g, layout, here, how
 
 

@@ -7,6 +7,10 @@ no boolean at all:
 * a *clean* node (a sphere whose strut holes are disjoint, alone in its hub)
   is the convex hull of points on its sphere plus the rings where its struts
   leave it, with the ring caps removed;
+* a *paired* node, whose struts cross outside the sphere in separable
+  pairs (:mod:`cqcell.truss.crossings`), is such a hull too, with each
+  pair's two tubes cut at their bisector plane, where they share vertices
+  (:mod:`.crossings`);
 * a strut between two rings is a tube of ``2 * segments`` triangles;
 * every other hub (touching spheres, overlapping holes, no spheres) is a
   small manifold3d union of its spheres and half-struts, which end in the
@@ -29,8 +33,10 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ..geometry import cross_rows, exact_rows
 from ..truss.clear_cuts import MERGE_SHARE, cleared_layout
+from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HubLayout, clean_nodes, end_rings
 from ..truss.trim import TrimPlan, crosses, sphere_crosses
+from .crossings import mirrored_circles, paired_ends, strip_faces
 
 log = logging.getLogger(__name__)
 
@@ -160,14 +166,37 @@ def stitched_lattice(
     layout, moved, blocked = cleared_layout(nodes, struts, radii_ends, layout, k)
     overlapping = int(np.count_nonzero(blocked))
     layout = dataclasses.replace(layout, labels=layout.labels.copy())  # hubs may be merged below
+    paired, partner, circle = _pairs(nodes, struts, radii_ends, layout, clean, u, t_end, rho_end, k, gap, circle, trim, with_nodes)
     rounds = _Rounds()
     merged_struts = 0
     for _ in range(8):
         split = layout.split(struts)
         try:
+            pairs = {e: o for e, o in partner.items() if paired[struts[e]]}
             v, f, stats = _assemble(
-                nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, rounds, engine, trim
+                nodes,
+                struts,
+                radii_ends,
+                layout,
+                clean,
+                paired,
+                pairs,
+                split,
+                u,
+                circle,
+                unit,
+                gap,
+                Rs,
+                t_end,
+                rho_end,
+                k,
+                n,
+                rounds,
+                engine,
+                trim,
             )
+            if paired.any():
+                v, f = _referenced(v, f)  # the ring vertices of paired ends that lie inside the other tube
             return (
                 v,
                 f,
@@ -180,7 +209,7 @@ def stitched_lattice(
                 },
             )
         except _NodeFailed as exc:
-            clean[exc.nodes] = False  # build them as unions instead
+            clean[exc.nodes] = paired[exc.nodes] = False  # build them as unions instead
         except _HubFailed as exc:
             # A cut ring that another piece of its hub overlaps cannot be kept: the strut goes whole into
             # one hub with the node at its other end, and only that hub is united again. That is a local
@@ -194,9 +223,37 @@ def stitched_lattice(
                 a, b = labels[struts[s, 0]], labels[struts[s, 1]]
                 labels[labels == b] = a
             merged = np.isin(labels, labels[struts[exc.struts].ravel()])
-            clean[merged] = False
+            clean[merged] = paired[merged] = False
             merged_struts += len(exc.struts)
     raise StitchError("node hulls or hub unions kept failing", overlapping)
+
+
+def _pairs(nodes, struts, radii_ends, layout, clean, u, t_end, rho_end, k, gap, circle, trim, with_nodes):
+    """Nodes built as hulls with crossing pairs, their pairs, and the ring frames mirrored for them."""
+    paired = np.zeros(len(nodes), dtype=bool)
+    if not with_nodes:
+        return paired, {}, circle
+    cut = np.einsum("ij,ij->i", layout.M - nodes[struts[:, 0]], u)
+    paired, partner = crossing_pairs(
+        len(nodes), struts, layout.labels, layout.length, u, t_end, rho_end, k * radii_ends, cut, 0.02 * gap, clean, -np.inf
+    )
+    if trim is not None:
+        paired &= ~trim.forced
+        paired[struts[trim.axis_planes > 0].ravel()] = False  # their rings are sectors, not mirror images
+    partner = {e: o for e, o in partner.items() if paired[struts[e]]}
+    circle, cycles = mirrored_circles(circle, u, struts, partner, t_end, rho_end)
+    paired[cycles] = False
+    return paired, {e: o for e, o in partner.items() if paired[struts[e]]}, circle
+
+
+def _referenced(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``v`` without the vertices no face uses, and ``f`` renumbered."""
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    if used.all():
+        return v, f
+    new = np.cumsum(used) - 1
+    return v[used], new[f]
 
 
 @dataclasses.dataclass
@@ -245,31 +302,56 @@ def _sector_rings(circle: np.ndarray, u: np.ndarray, trim: TrimPlan, n: int) -> 
 
 
 def _assemble(
-    nodes, struts, radii_ends, layout, clean, split, u, circle, unit, gap, Rs, t_end, rho_end, k, n, rounds, engine=None, trim=None
+    nodes,
+    struts,
+    radii_ends,
+    layout,
+    clean,
+    paired,
+    partner,
+    split,
+    u,
+    circle,
+    unit,
+    gap,
+    Rs,
+    t_end,
+    rho_end,
+    k,
+    n,
+    rounds,
+    engine=None,
+    trim=None,
 ):
     unions, hulls = rounds.unions, rounds.hulls
     mesh = _Builder()
     rho_m = k * layout.r_M
     m = len(struts)
-    # Vertex blocks: a ring on the sphere at each clean end, a cut ring at M for struts touching a union hub.
+    direct = clean | paired  # nodes built as hulls
+    pe = paired_ends(nodes, struts, u, t_end, rho_end, circle, partner)
+    if len(pe.failed):
+        raise _NodeFailed(pe.failed.tolist())
+    # Vertex blocks: a ring on the sphere at each hull's end, a cut ring at M for struts touching a union hub,
+    # and the paired ends' generator starts and cusps.
     end_ring = np.full((m, 2, n), -1, dtype=np.int64)
     cut_ring = np.full((m, n), -1, dtype=np.int64)
     for e, sign in ((0, 1.0), (1, -1.0)):
-        sel = np.flatnonzero(clean[struts[:, e]])
+        sel = np.flatnonzero(direct[struts[:, e]])
         c = nodes[struts[sel, e]]
         pts = c[:, None, :] + sign * t_end[sel, e, None, None] * u[sel, None, :] + rho_end[sel, e, None, None] * circle[sel]
         end_ring[sel, e] = mesh.add_vertices(pts.reshape(-1, 3)).reshape(-1, n)
-    needs_cut = split & ~(clean[struts[:, 0]] & clean[struts[:, 1]])
+    needs_cut = split & ~(direct[struts[:, 0]] & direct[struts[:, 1]])
     sel = np.flatnonzero(needs_cut)
     cut_pts = np.zeros((m, n, 3))
     cut_pts[sel] = layout.M[sel, None, :] + rho_m[sel, None, None] * circle[sel]
     cut_ring[sel] = mesh.add_vertices(cut_pts[sel].reshape(-1, 3)).reshape(-1, n)
+    base = mesh.add_vertices(pe.points)[0] if len(pe.points) else 0
     ring_xyz = np.vstack(mesh.blocks) if mesh.blocks else np.zeros((0, 3))
-    # Clean nodes' strut ends, by node: their hulls are built below.
+    # Hull nodes' strut ends, by node: their hulls are built below.
     inc_s = np.concatenate([np.arange(m), np.arange(m)])
     inc_e = np.concatenate([np.zeros(m, np.int64), np.ones(m, np.int64)])
     inc_v = np.concatenate([struts[:, 0], struts[:, 1]])
-    keep = clean[inc_v]
+    keep = direct[inc_v]
     inc_s, inc_e, inc_v = inc_s[keep], inc_e[keep], inc_v[keep]
     order = np.argsort(inc_v, kind="stable")
     inc_s, inc_e, inc_v = inc_s[order], inc_e[order], inc_v[order]
@@ -277,7 +359,7 @@ def _assemble(
     known = np.array([int(v) in hulls for v in inc_v[bounds[:-1]]], dtype=bool)  # hulls of an earlier round
     hulls_n = int(np.count_nonzero(~known))
     # Hub unions go to the workers first, or a share of them and of the hulls to the side process; the rest is built here.
-    by_hub = _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k)
+    by_hub = _hub_pieces(nodes, struts, radii_ends, layout, direct, split, circle, k)
     workers = engine if _workers_help(engine) else None
     beside = engine if workers is None and engine is not None and not engine.started else None  # no dask workers at work
     hull_seconds = _HULL_POINT_SECONDS * hulls_n * (len(inc_v) * n // max(len(known), 1) + len(unit) // 2)
@@ -287,16 +369,24 @@ def _assemble(
     side_from = hulls_n - int(round(share * hulls_n))  # clean nodes from here on go to the side process
     rounds.shares.append(round(share, 3))
 
-    # Tubes between the two rings each strut shows outside its hubs.
-    start = np.where(clean[struts[:, 0], None], end_ring[:, 0], cut_ring)
-    stop = np.where(clean[struts[:, 1], None], end_ring[:, 1], cut_ring)
+    # Tubes between the two rings each strut shows outside its hubs; a paired end's generators may start on its pair's plane.
+    start = np.where(direct[struts[:, 0], None], end_ring[:, 0], cut_ring)
+    stop = np.where(direct[struts[:, 1], None], end_ring[:, 1], cut_ring)
+    start = np.where(pe.start[:, 0] >= 0, base + pe.start[:, 0], start)
+    stop = np.where(pe.start[:, 1] >= 0, base + pe.start[:, 1], stop)
     has = split & (start[:, 0] >= 0) & (stop[:, 0] >= 0) & (start[:, 0] != stop[:, 0])
-    S, E = start[has], stop[has]
+    cusped = (pe.extra >= 0).any(axis=(1, 2))
+    S, E = start[has & ~cusped], stop[has & ~cusped]
     S1, E1 = np.roll(S, -1, axis=1), np.roll(E, -1, axis=1)
     mesh.faces.append(np.stack([S, S1, E], axis=2).reshape(-1, 3))
     mesh.faces.append(np.stack([S1, E1, E], axis=2).reshape(-1, 3))
+    if cusped.any():
+        sel = has & cusped
+        ex = np.where(pe.extra[sel] >= 0, base + pe.extra[sel], -1)
+        mesh.faces.append(strip_faces(start[sel], stop[sel], ex[:, 0], ex[:, 1]))
+    cusps_of = _cusps_by_node(pe.cusps, base)
 
-    # Clean nodes: hull of sphere points and rings, caps removed.
+    # Hull nodes: hull of sphere points, rings and cusps, caps removed.
     failed: list[int] = []
     blocks = []  # per block of nodes: what stays here to place the hull, and the hull's triangles (or their task)
     pending: list = []
@@ -310,12 +400,12 @@ def _assemble(
         alpha = np.arctan2(rho_end[s_idx, e_idx], t_end[s_idx, e_idx])
         near = (unit @ dirs.T > np.cos(alpha + 0.5 * gap)[None, :]).any(axis=1)
         samples = nodes[v] + Rs[v] * unit[~near]
-        ring_idx = end_ring[s_idx, e_idx]  # (j, n)
+        fixed, lab, caps = _rims(v, s_idx, e_idx, end_ring, pe.start, cusps_of, n)
         if known[i]:
-            again.append((v, samples, ring_idx))
+            again.append((v, samples, fixed))
             continue
-        local = np.vstack([ring_xyz[ring_idx.ravel()], samples])
-        (aside if todo[i] >= side_from else pending).append((v, samples, ring_idx, (local, len(s_idx), nodes[v])))
+        local = np.vstack([ring_xyz[fixed], samples])
+        (aside if todo[i] >= side_from else pending).append((v, samples, fixed, (local, lab, caps, nodes[v])))
         if len(pending) == _HULL_BLOCK:
             blocks.append(_start_hulls(workers, pending, n))
             pending = []
@@ -329,45 +419,88 @@ def _assemble(
         _place(mesh, meta, hulls_of(), hulls, failed)
     unions_done()  # kept for a retry, whose unchanged hubs are not united again
     if aside:
-        _place(mesh, [(v, samples, ring_idx) for v, samples, ring_idx, _ in aside], task.result(), hulls, failed)
+        _place(mesh, [(v, samples, fixed) for v, samples, fixed, _ in aside], task.result(), hulls, failed)
     if failed:
         raise _NodeFailed(failed)
     # Every other hub: a manifold union of its spheres and half-struts, joined at the cut rings.
     first_union_face = sum(len(f) for f in mesh.faces)
     hubs = _stitch_hubs(mesh, struts, by_hub, cut_ring, cut_pts, unions)
-    stats = {"clean_nodes": int(np.count_nonzero(clean[np.unique(struts)])), "union_hubs": hubs, "first_union_face": first_union_face}
+    used = np.unique(struts)
+    stats = {
+        "clean_nodes": int(np.count_nonzero(clean[used])),
+        "paired_nodes": int(np.count_nonzero(paired[used])),
+        "union_hubs": hubs,
+        "first_union_face": first_union_face,
+    }
     return mesh.arrays() + (stats,)
 
 
+def _cusps_by_node(cusps: np.ndarray, base: int) -> dict[int, np.ndarray]:
+    """Per paired node, its pairs' rows of :attr:`~.crossings.PairedEnds.cusps`, with the cusps as global vertex indices."""
+    rows = cusps.copy()
+    rows[:, 1:3] += base
+    order = np.argsort(rows[:, 0], kind="stable")
+    rows = rows[order]
+    bounds = np.flatnonzero(np.r_[True, rows[1:, 0] != rows[:-1, 0], True]) if len(rows) else np.zeros(1, np.int64)
+    return {int(rows[a, 0]): rows[a:b] for a, b in zip(bounds[:-1], bounds[1:])}
+
+
+def _rims(v, s_idx, e_idx, end_ring, start, cusps_of, n) -> tuple[np.ndarray, np.ndarray, int]:
+    """The rim points of one hull node's holes: global vertex indices (p,), their hole labels (p,) or (p, 2), and the cap count.
+
+    A clean node's rims are its rings; each ring's cap is ``n - 2`` hull triangles. A paired
+    end keeps the ring vertices on its side of the pair's plane, and both ends of a pair share its two cusps
+    (labelled with both holes), so the pair's two caps are ``kept`` triangles each.
+    """
+    ring_idx = end_ring[s_idx, e_idx]  # (j, n)
+    j = len(s_idx)
+    if v not in cusps_of:
+        return ring_idx.ravel(), np.repeat(np.arange(j), n), j * (n - 2)
+    kept = start[s_idx, e_idx] < 0  # (j, n)
+    cut = ~kept.all(axis=1)
+    lab = np.repeat(np.arange(j), kept.sum(axis=1))
+    rows = cusps_of[v]
+    pos = {(int(s), int(e)): q for q, (s, e) in enumerate(zip(s_idx, e_idx))}
+    qa = np.array([pos[(int(r[3]), int(r[4]))] for r in rows])
+    qb = np.array([pos[(int(r[5]), int(r[6]))] for r in rows])
+    fixed = np.r_[ring_idx[kept], rows[:, 1], rows[:, 2]]
+    lab2 = np.column_stack([np.r_[lab, qa, qa], np.r_[lab, qb, qb]])
+    caps = int(np.count_nonzero(kept)) - 2 * int(np.count_nonzero(~cut))
+    return fixed, lab2, caps
+
+
 def _place(mesh: _Builder, meta: list, tris: list, hulls: dict, failed: list[int]) -> None:
-    """Add each clean node's hull to ``mesh``: ``meta`` holds (node, samples, ring indices), ``tris`` its triangles or None.
+    """Add each hull node's hull to ``mesh``: ``meta`` holds (node, samples, rim indices), ``tris`` its triangles or None.
 
     Every hull is kept in ``hulls`` for a retry; a node without one goes into ``failed``.
     """
-    for (v, samples, ring_idx), tri in zip(meta, tris, strict=True):
+    for (v, samples, fixed), tri in zip(meta, tris, strict=True):
         hulls[v] = tri
         if tri is None:
             failed.append(v)  # qhull failed, a point fell inside the hull, or a ring cap was not one facet
             continue
-        glob = np.r_[ring_idx.ravel(), mesh.add_vertices(samples)]
+        glob = np.r_[fixed, mesh.add_vertices(samples)]
         mesh.faces.append(glob[tri])
 
 
 _HULL_BLOCK = 2048  # clean nodes per block, and per task when there are workers enough (see _MIN_TASK_WORKERS)
 
 
-def hull_faces(items: list[tuple[np.ndarray, int, np.ndarray]], segments: int) -> list[np.ndarray | None]:
-    """Each clean node's hull without its ring caps, wound outwards: triangles (t, 3) into its points, or None.
+def hull_faces(items: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]], segments: int) -> list[np.ndarray | None]:
+    """Each hull node's hull without its hole caps, wound outwards: triangles (t, 3) into its points, or None.
 
-    ``items`` holds, per node, its points (the ``j`` rings of ``segments``
-    points first, then the sphere samples) and its centre (3,). None means
-    that qhull failed, that a point fell inside the hull, or that a ring's
-    cap was not one facet: the node is then built as a union. An engine task.
+    ``items`` holds, per node, its points (the rim points of its holes
+    first, then the sphere samples), the hole of each rim point ((r,) int,
+    or (r, 2) for a pair's cusps, which lie on both its holes' rims), how
+    many cap triangles its holes span, and its centre (3,). A cap triangle
+    has all three corners on one hole's rim. None means that qhull failed,
+    that a point fell inside the hull, or that the caps were not as many:
+    the node is then built as a union. An engine task.
     """
-    n = segments
     out: list[np.ndarray | None] = []
-    for local, j, centre in items:
-        label = np.r_[np.repeat(np.arange(j), n), np.full(len(local) - j * n, -1)]
+    for local, rim, caps, centre in items:
+        two = rim.ndim == 2
+        label = np.r_[rim, np.full((len(local) - len(rim),) + rim.shape[1:], -1)]
         try:
             # Joggled ("QJ"): every point lies on the hull, and merging the rings' coplanar facets took half of
             # qhull's time (10,000 struts: 2.5 s against 5.1 s, the same triangle counts). The joggle is seeded alike
@@ -377,8 +510,13 @@ def hull_faces(items: list[tuple[np.ndarray, int, np.ndarray]], segments: int) -
             out.append(None)
             continue
         lab = label[tri]
-        cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
-        if not np.bincount(tri.ravel(), minlength=len(local)).all() or np.count_nonzero(cap) != j * (n - 2):
+        if two:
+            cap = np.zeros(len(tri), dtype=bool)
+            for q in (lab[:, 0, 0], lab[:, 0, 1]):
+                cap |= (q >= 0) & ((lab[:, :, 0] == q[:, None]) | (lab[:, :, 1] == q[:, None])).all(axis=1)
+        else:
+            cap = (lab[:, 0] >= 0) & (lab[:, 0] == lab[:, 1]) & (lab[:, 1] == lab[:, 2])
+        if not np.bincount(tri.ravel(), minlength=len(local)).all() or np.count_nonzero(cap) != caps:
             out.append(None)
             continue
         tri = tri[~cap]
@@ -396,7 +534,7 @@ def _workers_help(engine) -> bool:
 
 def _start_hulls(workers, pending: list, n: int) -> tuple[list, object]:
     """Hulls of one block of clean nodes: as a task on ``workers`` (an engine, or None), else here at once."""
-    meta = [(v, samples, ring_idx) for v, samples, ring_idx, _ in pending]
+    meta = [(v, samples, fixed) for v, samples, fixed, _ in pending]
     items = [item for *_, item in pending]
     if workers is None or len(pending) < _HULL_BLOCK:
         tris = hull_faces(items, n)  # now, so that the block's points are not held to the end

@@ -16,8 +16,6 @@ face bounded by its ring arc and the shared half-ellipse
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .hubs import hole_slack, holes_by_node
 
@@ -37,6 +35,7 @@ def crossing_pairs(
     cut: np.ndarray,
     margin: float,
     clean: np.ndarray | None = None,
+    min_overlap: float = _CLEAR,
 ) -> tuple[np.ndarray, dict[tuple[int, int], tuple[int, int]]]:
     """Nodes whose overlapping strut holes all come in separable pairs, and the pairs.
 
@@ -60,6 +59,10 @@ def crossing_pairs(
     clean : (n,) bool or None
         Nodes already known to be clean (:func:`~cqcell.truss.hubs.clean_nodes` with the same
         ``margin``): their holes do not overlap, so they are not looked at.
+    min_overlap : float
+        Radians by which a pair's holes must overlap. The B-rep needs a clear
+        overlap for its ellipse arcs; the mesh (:mod:`cqcell.mesh_out.crossings`)
+        takes any pair nearer than ``margin``, as its mirrored polygons part at the bisector plane.
 
     Returns
     -------
@@ -83,12 +86,10 @@ def crossing_pairs(
         near = slack < margin
         if not near.any():
             continue
-        _, comp = connected_components(coo_matrix(near.astype(int)), directed=False)
-        counts = np.bincount(comp)
-        if counts.max() != 2:
-            continue
-        pairs = [np.flatnonzero(comp == c) for c in np.flatnonzero(counts == 2)]
-        reach = [_reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t) for i, j in pairs]
+        if near.sum(axis=1).max() > 1:
+            continue  # a hole near two others: a group of three or more
+        pairs = np.argwhere(np.triu(near))
+        reach = [_reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t, min_overlap) for i, j in pairs]
         if all(k is not None for k in reach):
             paired[v] = True
             for (i, j), k in zip(pairs, reach):
@@ -102,13 +103,13 @@ def crossing_pairs(
     return paired, {k: p for k, p in partner.items() if paired[struts[k[0], k[1]]]}
 
 
-def _reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t) -> float | None:
+def _reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t, min_overlap=_CLEAR) -> float | None:
     """Axial reach of the half-ellipse where ends ``i`` and ``j`` of one node cross; None if the face-by-face build cannot use it."""
     (si, ei), (sj, ej) = se[i], se[j]
     if not (cylinder[si] and cylinder[sj]):
         return None  # cones cross in a curve that is not planar
     r = radii_ends[si, ei]
-    if abs(radii_ends[sj, ej] - r) > 1e-9 * r or slack[i, j] > -_CLEAR:
+    if abs(radii_ends[sj, ej] - r) > 1e-9 * r or slack[i, j] > -min_overlap:
         return None
     k = float(r / np.tan(0.5 * sep[i, j]))
     for s, e in ((si, ei), (sj, ej)):
