@@ -184,13 +184,17 @@ class Engine:
         """``fn(*args, **kwargs)`` run here when its result is asked for: work too small to send."""
         return Pending(None, lambda: fn(*args, **kwargs))
 
-    def side(self) -> SideProcess | None:
-        """The process beside this one, started on first use; None when tasks run here (one worker) or on one core."""
+    def side(self, preload: tuple[str, ...] = ()) -> SideProcess | None:
+        """The process beside this one, started on first use; None when tasks run here (one worker) or on one core.
+
+        ``preload`` names modules a new process imports at once, while its first task is being prepared here
+        (importing cqcell's mesh modules took 1 to 2.3 s, which its first task waited for).
+        """
         if self.serial or (os.cpu_count() or 1) < 2:
             return None
         if self._side is None:
             try:
-                self._side = SideProcess()
+                self._side = SideProcess(preload)
             except OSError as exc:  # no second process here: the work stays in this one
                 log.info("no side process: %s", exc)
                 return None
@@ -337,10 +341,18 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
-def _side_loop(conn) -> None:
-    """The side process: run each pickled ``(fn, args)`` received and send back ``("ok", result)`` or ``("error", exc)``."""
+def _side_loop(conn, preload: tuple[str, ...] = ()) -> None:
+    """The side process: run each pickled ``(fn, args)`` received and send back ``("ok", result)`` or ``("error", exc)``.
+
+    The modules of ``preload`` are imported before the first task arrives, which would otherwise wait for them.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run that started it stops it
+    import importlib
     import pickle
+
+    for name in preload:
+        with contextlib.suppress(ImportError):  # the task that needs it then fails with the reason
+            importlib.import_module(name)
 
     while True:
         try:
@@ -368,14 +380,14 @@ class SideProcess:
     Ctrl-C; :meth:`close` ends it, also in the middle of a task.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, preload: tuple[str, ...] = ()) -> None:
         import multiprocessing
         import queue
         import threading
 
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_side_loop, args=(child,), daemon=True)
+        self._proc = ctx.Process(target=_side_loop, args=(child, tuple(preload)), daemon=True)
         with main_hidden(), _sigint_ignored():  # a Ctrl-C while it starts up would print its traceback
             self._proc.start()
         child.close()  # the child holds its own end: reading ours fails once it dies

@@ -668,7 +668,7 @@ def _start_unions(
     if workers is None:
         pieces = np.cumsum([0] + [len(a) + len(b) for a, b in specs])  # (len(specs) + 1,): pieces before each spec, and all
         seconds = _UNION_PIECE_SECONDS * int(pieces[-1]) + other_seconds
-        side = beside.side() if beside is not None and seconds >= _SIDE_MIN_SECONDS else None
+        side = beside.side((__name__,)) if beside is not None and seconds >= _SIDE_MIN_SECONDS else None
         share = side_share(seconds, side.age()) if side is not None else 0.0
         # The side's unions are the last ones, a share of their pieces (merged hubs are far larger than the rest).
         cut = min(int(np.searchsorted(pieces, (1.0 - share) * pieces[-1])), len(specs)) if share > 0 else len(specs)
