@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hubs import hole_slack, holes_by_node
+from .hubs import hole_slack_blocks
 
 _CLEAR = 1e-4  # radians by which a pair's holes must overlap: less leaves an ellipse arc near the tolerances
 _ROOM = 0.05  # of the strut's length kept between a crossing's tip and the strut's other end or cut
@@ -79,23 +79,26 @@ def crossing_pairs(
     sizes = np.bincount(labels, minlength=n)
     cylinder = np.abs(radii_ends[:, 0] - radii_ends[:, 1]) <= 1e-9 * radii_ends.max(axis=1)
     short = t.sum(axis=1) > 0.98 * length
-    for v, dirs, alpha, se in holes_by_node(struts, u, t, rho):
-        if (clean is not None and clean[v]) or len(se) < 2 or sizes[labels[v]] != 1 or short[se[:, 0]].any():
-            continue
-        sep, slack = hole_slack(dirs, alpha)
+    for v, ends, sep, slack in hole_slack_blocks(struts, u, t, rho):
         near = slack < margin
-        if not near.any():
+        holes = ends[:, :, 0] >= 0
+        has_short = (short[np.maximum(ends[:, :, 0], 0)] & holes).any(axis=1)
+        # At most one near neighbour per hole: the overlaps come in pairs, not in groups of three or more.
+        ok = near.any(axis=(1, 2)) & (near.sum(axis=2).max(axis=1) <= 1) & (sizes[labels[v]] == 1) & ~has_short
+        if clean is not None:
+            ok &= ~clean[v]
+        b, i, j = np.nonzero(np.triu(near) & ok[:, None, None])
+        if not len(b):
             continue
-        if near.sum(axis=1).max() > 1:
-            continue  # a hole near two others: a group of three or more
-        pairs = np.argwhere(np.triu(near))
-        reach = [_reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t, min_overlap) for i, j in pairs]
-        if all(k is not None for k in reach):
-            paired[v] = True
-            for (i, j), k in zip(pairs, reach):
-                a, b = (int(se[i, 0]), int(se[i, 1])), (int(se[j, 0]), int(se[j, 1]))
-                partner[a], partner[b] = b, a
-                tip[a] = tip[b] = k
+        a_end, b_end = ends[b, i], ends[b, j]
+        reach = _reach(a_end, b_end, sep[b, i, j], slack[b, i, j], radii_ends, cylinder, length, cut, t, min_overlap)
+        good = ok.copy()
+        np.logical_and.at(good, b, np.isfinite(reach))  # a node pairs when all its pairs do
+        keep = good[b]
+        paired[v[good]] = True
+        for (sa, ea), (sb, eb), k in zip(a_end[keep].tolist(), b_end[keep].tolist(), reach[keep].tolist()):
+            partner[(sa, ea)], partner[(sb, eb)] = (sb, eb), (sa, ea)
+            tip[(sa, ea)] = tip[(sb, eb)] = k
     # A strut paired at both ends needs room for both crossings.
     for s, e in list(partner):
         if e == 0 and (s, 1) in partner and tip[(s, 0)] + tip[(s, 1)] > (1 - 2 * _ROOM) * length[s]:
@@ -103,18 +106,18 @@ def crossing_pairs(
     return paired, {k: p for k, p in partner.items() if paired[struts[k[0], k[1]]]}
 
 
-def _reach(i, j, se, sep, slack, radii_ends, cylinder, length, cut, t, min_overlap=_CLEAR) -> float | None:
-    """Axial reach of the half-ellipse where ends ``i`` and ``j`` of one node cross; None if the face-by-face build cannot use it."""
-    (si, ei), (sj, ej) = se[i], se[j]
-    if not (cylinder[si] and cylinder[sj]):
-        return None  # cones cross in a curve that is not planar
+def _reach(a, b, sep, slack, radii_ends, cylinder, length, cut, t, min_overlap=_CLEAR) -> np.ndarray:
+    """Axial reach of the half-ellipse where the holes of ends ``a`` and ``b`` (p, 2) of one node cross; inf where the face-by-face build cannot use it.
+
+    ``sep`` and ``slack`` (p,) are the pairs' angle and rim gap (:func:`~cqcell.truss.hubs.hole_slack`).
+    """
+    (si, ei), (sj, ej) = a.T, b.T
     r = radii_ends[si, ei]
-    if abs(radii_ends[sj, ej] - r) > 1e-9 * r or slack[i, j] > -min_overlap:
-        return None
-    k = float(r / np.tan(0.5 * sep[i, j]))
+    # Cones cross in a curve that is not planar; unequal radii cross off the bisector.
+    usable = cylinder[si] & cylinder[sj] & (np.abs(radii_ends[sj, ej] - r) <= 1e-9 * r) & (slack <= -min_overlap)
+    k = r / np.tan(0.5 * sep)
     for s, e in ((si, ei), (sj, ej)):
         # The other end: its ring, or the cut where a boolean hub takes over; the nearer bounds the face.
-        far = min(length[s] - t[s, 1 - e], cut[s] if e == 0 else length[s] - cut[s])
-        if k > far - _ROOM * length[s]:
-            return None
-    return k
+        far = np.minimum(length[s] - t[s, 1 - e], np.where(e == 0, cut[s], length[s] - cut[s]))
+        usable &= k <= far - _ROOM * length[s]
+    return np.where(usable, k, np.inf)

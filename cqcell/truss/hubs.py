@@ -239,6 +239,55 @@ def hole_slack(dirs: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndar
     return sep, sep - alpha[:, None] - alpha[None, :]
 
 
+def hole_slack_blocks(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, block: int = 4096):
+    """Yield :func:`hole_slack` for blocks of nodes at once, each node's holes padded to the block's largest count.
+
+    Parameters
+    ----------
+    struts : (m, 2) int
+    u : (m, 3) float
+    t, rho : (m, 2) float
+        End circles, from :func:`end_rings`.
+    block : int
+        Nodes per block.
+
+    Yields
+    ------
+    nodes : (b,) int
+        In increasing order, as :func:`holes_by_node` yields them.
+    ends : (b, k, 2) int
+        The ``(strut, end)`` of each hole; -1 in the padding.
+    sep, slack : (b, k, k) float
+        As :func:`hole_slack` gives them, inf on the diagonal and in the padding.
+    """
+    m = len(struts)
+    ends = np.column_stack([np.tile(np.arange(m), 2), np.repeat([0, 1], m)])
+    nodes_of = np.concatenate([struts[:, 0], struts[:, 1]])
+    order = np.argsort(nodes_of, kind="stable")
+    ends, nodes_of = ends[order], nodes_of[order]
+    first = np.flatnonzero(np.r_[True, nodes_of[1:] != nodes_of[:-1]]) if m else np.zeros(0, np.int64)
+    counts = np.diff(np.r_[first, len(nodes_of)])
+    slot = np.arange(len(nodes_of)) - np.repeat(first, counts)
+    for b0 in range(0, len(first), block):
+        b1 = min(b0 + block, len(first))
+        lo, hi = first[b0], first[b1] if b1 < len(first) else len(nodes_of)
+        k = int(counts[b0:b1].max())
+        row = np.repeat(np.arange(b1 - b0), counts[b0:b1])
+        padded = np.full((b1 - b0, k, 2), -1, dtype=np.int64)
+        padded[row, slot[lo:hi]] = ends[lo:hi]
+        s, e = ends[lo:hi, 0], ends[lo:hi, 1]
+        dirs = np.zeros((b1 - b0, k, 3))
+        dirs[row, slot[lo:hi]] = u[s] * np.where(e == 0, 1.0, -1.0)[:, None]
+        alpha = np.zeros((b1 - b0, k))
+        alpha[row, slot[lo:hi]] = np.arctan2(rho[s, e], t[s, e])
+        sep = np.arccos(np.clip(np.einsum("bij,bkj->bik", dirs, dirs), -1, 1))
+        valid = padded[:, :, 0] >= 0
+        sep[~(valid[:, :, None] & valid[:, None, :])] = np.inf
+        idx = np.arange(k)
+        sep[:, idx, idx] = np.inf
+        yield nodes_of[first[b0:b1]], padded, sep, sep - alpha[:, :, None] - alpha[:, None, :]
+
+
 def clean_nodes(
     n: int, struts: np.ndarray, labels: np.ndarray, length: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, margin: float
 ) -> np.ndarray:
@@ -268,7 +317,6 @@ def clean_nodes(
     sizes = np.bincount(labels, minlength=n)
     clean[used] = sizes[labels[used]] == 1
     clean[struts[t.sum(axis=1) > 0.98 * length].ravel()] = False
-    for v, dirs, alpha, _ in holes_by_node(struts, u, t, rho):
-        if clean[v] and len(dirs) > 1 and (hole_slack(dirs, alpha)[1] < margin).any():
-            clean[v] = False
+    for v, _, _, slack in hole_slack_blocks(struts, u, t, rho):
+        clean[v[(slack < margin).any(axis=(1, 2))]] = False
     return clean
