@@ -373,7 +373,18 @@ def test_a_lattice_without_union_hubs_shares_its_hulls_with_the_side_process(mon
     monkeypatch.setattr(stitch, "_SIDE_MIN_SECONDS", 0.0)
     monkeypatch.setattr(stitch, "_SIDE_START", 0.0)
     monkeypatch.setattr(stitch, "_SIDE_LATENCY", 0.0)
+    monkeypatch.setattr(stitch, "_HULL_BLOCK", 16)  # this process builds its hulls in many blocks
+    sent_before = []
+    own_hulls = stitch._start_hulls
+
+    def counted(workers, pending, n):
+        sent_before.append(engine.side()._sent)
+        return own_hulls(workers, pending, n)
+
+    monkeypatch.setattr(stitch, "_start_hulls", counted)
     with Engine(workers=2) as engine:
         shared, how2 = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, True, engine=engine)
     assert how2["side_share"] == 0.5 and how2["method"] == "stitched"
+    # The side process had its hulls before this process built its first block, so the two built them together.
+    assert len(sent_before) > 1 and sent_before[0] == 1
     assert np.array_equal(here.vertices, shared.vertices) and np.array_equal(here.faces, shared.faces)

@@ -393,7 +393,15 @@ def _assemble(
     aside: list = []
     again: list = []
     todo = np.cumsum(~known) - 1  # each new hull's place among the new ones
-    for i, (b0, b1) in enumerate(zip(bounds[:-1], bounds[1:])):
+    # The side process's nodes (the last ones) are prepared and sent first, so that it builds them while this
+    # process builds its own; they are placed last all the same.
+    count = len(bounds) - 1
+    split = int(np.searchsorted(todo, side_from)) if hulls_n > side_from else count
+    task = None
+    for i in [*range(split, count), *range(split)]:
+        if i < split and aside and task is None:  # sent after the side's unions: placed after this process's own unions
+            task = side.submit(hull_faces, [item for *_, item in aside], n)
+        b0, b1 = bounds[i], bounds[i + 1]
         v = int(inc_v[b0])
         s_idx, e_idx = inc_s[b0:b1], inc_e[b0:b1]
         dirs = np.where((e_idx == 0)[:, None], u[s_idx], -u[s_idx])
@@ -402,18 +410,19 @@ def _assemble(
         samples = nodes[v] + Rs[v] * unit[~near]
         fixed, lab, caps = _rims(v, s_idx, e_idx, end_ring, pe.start, cusps_of, n)
         if known[i]:
-            again.append((v, samples, fixed))
+            again.append((i, v, samples, fixed))
             continue
         local = np.vstack([ring_xyz[fixed], samples])
-        (aside if todo[i] >= side_from else pending).append((v, samples, fixed, (local, lab, caps, nodes[v])))
+        (aside if i >= split else pending).append((v, samples, fixed, (local, lab, caps, nodes[v])))
         if len(pending) == _HULL_BLOCK:
             blocks.append(_start_hulls(workers, pending, n))
             pending = []
-    if aside:  # sent after the side's unions: placed after this process's own unions
+    if aside and task is None:
         task = side.submit(hull_faces, [item for *_, item in aside], n)
     if pending:
         blocks.append(_start_hulls(workers, pending, n))
     # Hulls of earlier rounds first, so that the vertices come in the same order whichever process built the new ones.
+    again = [meta for _, *meta in sorted(again, key=lambda a: a[0])]
     _place(mesh, again, [hulls[v] for v, *_ in again], hulls, failed)
     for meta, hulls_of in blocks:
         _place(mesh, meta, hulls_of(), hulls, failed)
