@@ -1,7 +1,7 @@
 """B-rep and STL at lattice sizes of about 100, 1,000, 5,000 and 10,000 struts, beside a plain one-shot fuse.
 
 Run: python benchmarks/fuse.py [--sizes 100,1000,5000,10000] [--peer-timeout 300]
-                               [--peer-memory-mb 18000]
+                               [--peer-memory-mb 18000] [--lattice thesis|hub_heavy]
 
 The issue's table stops the one-shot fuse at 5 minutes. A longer
 ``--peer-timeout`` lets it run on until it finishes, or until its resident
@@ -12,7 +12,10 @@ did not finish.
 Lattices are the thesis cell on the thesis's half cylinder (strut diameter 12 %
 of the cell side), with the cell side chosen to give each strut count. Every
 case runs in its own subprocess so that peak memory (``ru_maxrss`` of the case
-and its worker children) is its own:
+and its worker children) is its own. ``--lattice hub_heavy`` runs the speed
+issue's hub-heavy lattice instead, whatever ``--sizes`` says: cell 0.1 on the
+unit half cylinder, offset 0.08, struts 0.012 (about 10,800 struts, whose
+struts cross outside their spheres at most nodes):
 
 * ours: the whole ``cqcell run`` (mesh, offset, cells, graph, fused STEP with
   re-import check, watertight STL and 3MF); its JSON line also gives how
@@ -40,10 +43,16 @@ from pathlib import Path
 import numpy as np
 
 
-def _graph_for(target: int):
+def _graph_for(target: int, lattice: str = "thesis"):
     from cqcell.config import Config
     from cqcell.pipeline import graph_stage, mesh_stage, prepare
     from cqcell.shapes import half_cylinder
+
+    if lattice == "hub_heavy":
+        cfg = Config(cell_size=0.1, offset=0.08, strut_diameter=0.012)
+        res = mesh_stage(prepare(half_cylinder(), cfg), cfg, {})
+        graph_stage(res)
+        return cfg, res
 
     def build(L):
         cfg = Config(
@@ -70,11 +79,11 @@ def _graph_for(target: int):
     return best
 
 
-def case_ours(target: int) -> dict:
+def case_ours(target: int, lattice: str = "thesis") -> dict:
     from cqcell.pipeline import run
     from cqcell.shapes import half_cylinder
 
-    cfg, res = _graph_for(target)
+    cfg, res = _graph_for(target, lattice)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         out = run(half_cylinder(), cfg, tmp, figures=False)
@@ -94,14 +103,14 @@ def case_ours(target: int) -> dict:
     }
 
 
-def case_stlonly(target: int) -> dict:
+def case_stlonly(target: int, lattice: str = "thesis") -> dict:
     """The whole ``cqcell run --stl-only``: everything but the B-rep."""
     import dataclasses
 
     from cqcell.pipeline import run
     from cqcell.shapes import half_cylinder
 
-    cfg, _ = _graph_for(target)
+    cfg, _ = _graph_for(target, lattice)
     cfg = dataclasses.replace(cfg, stl_only=True)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -110,7 +119,7 @@ def case_stlonly(target: int) -> dict:
     return {"struts": len(out.graph.struts), "seconds": wall, "stl_ok": out.report["stl"]["ok"], "method": out.report["stl"]["method"]}
 
 
-def case_peer(target: int) -> dict:
+def case_peer(target: int, lattice: str = "thesis") -> dict:
     """One BRepAlgoAPI_Fuse of full cylinders and node spheres."""
     from OCP.TopAbs import TopAbs_SOLID
 
@@ -119,7 +128,7 @@ def case_peer(target: int) -> dict:
     from cqcell.errors import CadError
     from cqcell.truss.nodes import node_radii
 
-    _, res = _graph_for(target)
+    _, res = _graph_for(target, lattice)
     g = res.graph
     R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3, max_node_scale=1.3)
     shapes = [strut_solid(g.nodes[a], g.nodes[b], r0, r1) for (a, b), (r0, r1) in zip(g.struts, g.radii_ends)]
@@ -140,11 +149,11 @@ def case_peer(target: int) -> dict:
     }
 
 
-def case_manifold(target: int) -> dict:
+def case_manifold(target: int, lattice: str = "thesis") -> dict:
     from cqcell.mesh_out.stl import lattice_manifold, to_trimesh
     from cqcell.truss.nodes import node_radii
 
-    _, res = _graph_for(target)
+    _, res = _graph_for(target, lattice)
     g = res.graph
     R = node_radii(g.nodes, g.struts, g.radii_ends, 1.3)
     t0 = time.perf_counter()
@@ -166,10 +175,10 @@ def _tree_rss_mb(pid: int) -> float:
     return total
 
 
-def _run_case(kind: str, target: int, timeout: float, memory_mb: float = float("inf")) -> dict:
+def _run_case(kind: str, target: int, timeout: float, memory_mb: float = float("inf"), lattice: str = "thesis") -> dict:
     code = (
         f"import json, resource, sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import fuse; "
-        f"r = fuse.CASES[{kind!r}]({target}); "
+        f"r = fuse.CASES[{kind!r}]({target}, {lattice!r}); "
         "r['peak_mb'] = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024; "
         "print('RESULT ' + json.dumps(r))"
     )
@@ -206,18 +215,22 @@ def main() -> None:
     ap.add_argument("--peer-memory-mb", type=float, default=18000.0)
     ap.add_argument("--only", default="ours,peer,manifold,stlonly", help="comma-separated cases to run")
     ap.add_argument("--json", metavar="FILE")
+    ap.add_argument(
+        "--lattice", choices=["thesis", "hub_heavy"], default="thesis", help="thesis cells sized per strut count, or the hub-heavy lattice"
+    )
     args = ap.parse_args()
-    sizes = [int(s) for s in args.sizes.split(",")]
+    sizes = [int(s) for s in args.sizes.split(",")] if args.lattice == "thesis" else [10000]
+    lat = args.lattice
     rows = []
     peer_done = True
     only = set(args.only.split(","))
     for n in sizes:
-        ours = _run_case("ours", n, 3600) if "ours" in only else {}
-        peer = _run_case("peer", n, args.peer_timeout, args.peer_memory_mb) if peer_done and "peer" in only else {"skipped": True}
+        ours = _run_case("ours", n, 3600, lattice=lat) if "ours" in only else {}
+        peer = _run_case("peer", n, args.peer_timeout, args.peer_memory_mb, lat) if peer_done and "peer" in only else {"skipped": True}
         if peer.get("timeout") or peer.get("out_of_memory"):
             peer_done = False
-        man = _run_case("manifold", n, 3600) if "manifold" in only else {}
-        stl_only = _run_case("stlonly", n, 3600) if "stlonly" in only else {}
+        man = _run_case("manifold", n, 3600, lattice=lat) if "manifold" in only else {}
+        stl_only = _run_case("stlonly", n, 3600, lattice=lat) if "stlonly" in only else {}
         rows.append({"target": n, "ours": ours, "peer": peer, "manifold": man, "stlonly": stl_only})
         print(json.dumps(rows[-1]), flush=True)
     print()
