@@ -8,7 +8,7 @@ from OCP.TopAbs import TopAbs_SOLID
 from cqcell.cad.fuse import fuse_lattice
 from cqcell.cad.solids import count, is_valid
 from cqcell.mesh_out.stl import lattice_mesh
-from cqcell.truss.hubs import HOLE_MARGIN, clean_nodes, end_rings, hole_slack, holes_by_node, hub_layout
+from cqcell.truss.hubs import HOLE_MARGIN, clean_nodes, end_rings, hole_slack_blocks, hub_layout
 from cqcell.truss.layout import PARTING_GAP, boolean_nodes, lattice_layout
 
 R_STRUT = 0.1
@@ -26,9 +26,9 @@ def _fan(length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _slack(nodes, struts, radii, layout) -> float:
     u = (nodes[struts[:, 1]] - nodes[struts[:, 0]]) / layout.length[:, None]
     t, rho = end_rings(struts, radii, layout.R, layout.length)
-    for v, dirs, alpha, _ in holes_by_node(struts, u, t, rho):
-        if v == 0:
-            return float(hole_slack(dirs, alpha)[1].min())
+    for v, _, _, slack in hole_slack_blocks(struts, u, t, rho):
+        if v[0] == 0:
+            return float(slack[0].min())
     raise AssertionError("no node 0")
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from cqcell.mesh_out.crossings import NEAR_PLANE, mirror_maps, mirrored_circles, outward, pair_list
+from cqcell.mesh_out.crossings import NEAR_PLANE, mirror_maps, mirrored_circles, outward
 from cqcell.mesh_out.stitch import polygon_scale, sphere_points, stitched_lattice, strut_frames
 from cqcell.mesh_out.stl import lattice_manifold, shell_check, to_trimesh
 from cqcell.truss.crossings import crossing_pairs
@@ -89,9 +89,9 @@ def test_mirrored_frames_keep_every_pair_a_mirror_image_and_their_vertices_off_t
     ang = 2 * np.pi * np.arange(N) / N
     F = strut_frames(u)
     circle = np.cos(ang)[None, :, None] * F[:, None, :, 0] + np.sin(ang)[None, :, None] * F[:, None, :, 1]
-    out, cycles = mirrored_circles(circle, u, struts, partner, t, rho)
-    assert len(cycles) == 0
-    pairs = pair_list(partner)
+    out, unpaired = mirrored_circles(circle, u, struts, partner, t, rho)
+    assert len(unpaired) == 0
+    pairs = np.array([(*e, *o) for e, o in partner.items() if e < o])
     a, b = pairs[:, :2], pairs[:, 2:]
     w = outward(u, a) - outward(u, b)
     w /= np.linalg.norm(w, axis=1, keepdims=True)

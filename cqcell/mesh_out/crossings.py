@@ -57,10 +57,37 @@ def outward(u: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return u[ends[:, 0]] * np.where(ends[:, 1] == 0, 1.0, -1.0)[:, None]
 
 
-def pair_list(partner: dict[tuple[int, int], tuple[int, int]]) -> np.ndarray:
-    """(p, 4) int: each pair once, as ``(strut_a, end_a, strut_b, end_b)``."""
-    rows = [(*a, *b) for a, b in partner.items() if a < b]
-    return np.array(rows, dtype=np.int64).reshape(-1, 4)
+@dataclass(frozen=True)
+class Planes:
+    """Each pair once, with its bisector plane.
+
+    Attributes
+    ----------
+    a, b : (p, 2) int
+        The ``(strut, end)`` of the pair's two ends, ``a < b``.
+    da : (p, 3) float
+        Unit direction leaving the node along ``a``.
+    w : (p, 3) float
+        Unit normal of the bisector plane, towards ``a``'s side.
+    reverse : (p,) bool
+        The mirror reverses the ring's slot order (both ends are first ends, or both second).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    da: np.ndarray
+    w: np.ndarray
+    reverse: np.ndarray
+
+
+def pair_planes(u: np.ndarray, partner: dict[tuple[int, int], tuple[int, int]]) -> Planes:
+    """The pairs of ``partner`` (``(strut, end) -> (strut, end)``, both ways) and their planes, for unit strut directions ``u`` (m, 3)."""
+    rows = np.array([(*a, *b) for a, b in partner.items() if a < b], dtype=np.int64).reshape(-1, 4)
+    a, b = rows[:, :2], rows[:, 2:]
+    da = outward(u, a)
+    w = da - outward(u, b)
+    w /= np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
+    return Planes(a, b, da, w, a[:, 1] == b[:, 1])
 
 
 #: Turns of a chain's first ring tried, as shares of the ring's angular step, to keep ring vertices off the planes.
@@ -97,21 +124,18 @@ def mirrored_circles(
     -------
     circle : (m, n, 3) float
         A copy, mirrored along each chain of pairs from its first strut.
-    cycles : (c,) int
-        Nodes at which a chain would come back to a strut it has set: their pairs cannot all be kept.
+    unpaired : (c,) int
+        Nodes whose pairs cannot all be kept: a chain would come back there to a strut it has set, or a ring
+        vertex lies within :data:`NEAR_PLANE` of one of its planes however the chain turns.
     """
     out = circle.copy()
-    pairs = pair_list(partner)
-    if not len(pairs):
+    pp = pair_planes(u, partner)
+    if not len(pp.a):
         return out, np.zeros(0, np.int64)
     m, n = circle.shape[:2]
-    a, b = pairs[:, :2], pairs[:, 2:]
-    w = outward(u, a) - outward(u, b)
-    w /= np.linalg.norm(w, axis=1, keepdims=True)
-    reverse = a[:, 1] == b[:, 1]
-    slot, _ = mirror_maps(n, reverse)
+    slot, _ = mirror_maps(n, pp.reverse)
     links: dict[int, list[tuple[int, int]]] = {}
-    for i, (sa, sb) in enumerate(zip(pairs[:, 0].tolist(), pairs[:, 2].tolist())):
+    for i, (sa, sb) in enumerate(zip(pp.a[:, 0].tolist(), pp.b[:, 0].tolist())):
         links.setdefault(sa, []).append((i, sb))
         links.setdefault(sb, []).append((i, sa))
     seen: dict[int, int] = {}  # strut -> the pair that set its frame (-1: a chain's first strut)
@@ -130,15 +154,16 @@ def mirrored_circles(
                     continue
                 if other in seen:
                     if seen[other] != i and s < other:  # each closing pair is met from both of its struts
-                        cycles.append(int(struts[pairs[i, 0], pairs[i, 1]]))
+                        cycles.append(int(struts[pp.a[i, 0], pp.a[i, 1]]))
                     continue
                 # The mirror is an involution and keeps the slot map, so either strut can be the first of the pair.
-                out[other][slot[i]] = _reflect(out[s], w[i])
+                out[other][slot[i]] = _reflect(out[s], pp.w[i])
                 # A mirror turns a rotation about one axis into the opposite rotation about the mirrored axis.
-                seen[other], chain[other], sense[other] = i, chain[root], -sense[s] if reverse[i] else sense[s]
+                seen[other], chain[other], sense[other] = i, chain[root], -sense[s] if pp.reverse[i] else sense[s]
                 queue.append(other)
-    _turn_chains(out, u, a, w, chain, sense, t_end, rho_end)
-    return out, np.unique(np.array(cycles, dtype=np.int64))
+    clear = _turn_chains(out, u, pp, chain, sense, t_end, rho_end)
+    near = struts[pp.a[clear < NEAR_PLANE, 0], pp.a[clear < NEAR_PLANE, 1]]
+    return out, np.unique(np.r_[np.array(cycles, dtype=np.int64), near])
 
 
 def _turned(circle: np.ndarray, u: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -147,24 +172,27 @@ def _turned(circle: np.ndarray, u: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return c * circle + s * np.cross(u[:, None, :], circle)
 
 
-def _turn_chains(circle, u, a, w, chain, sense, t_end, rho_end) -> None:
-    """Turn each chain of mirrored frames in place so that its rings' vertices lie furthest from its planes."""
+def _turn_chains(circle, u, pp: Planes, chain, sense, t_end, rho_end) -> np.ndarray:
+    """Turn each chain of mirrored frames in place so that its rings' vertices lie furthest from its planes.
+
+    Returns each pair's nearest ring vertex to its plane, over the ring radius, as turned: (p,) float.
+    """
     n = circle.shape[1]
-    s, e = a[:, 0], a[:, 1]
-    da = outward(u, a)
-    axial = t_end[s, e] * np.einsum("pj,pj->p", da, w)
+    s, e = pp.a[:, 0], pp.a[:, 1]
+    axial = t_end[s, e] * np.einsum("pj,pj->p", pp.da, pp.w) / rho_end[s, e]
     steps = 2 * np.pi / n * np.arange(PHASES) / PHASES
-    clear = np.empty((len(a), PHASES))  # nearest ring vertex to the plane, over the ring radius
+    clear = np.empty((len(s), PHASES))
     for j, phi in enumerate(steps):
         ring = _turned(circle[s], u[s], sense[s] * phi)
-        clear[:, j] = np.abs(axial[:, None] / rho_end[s, e][:, None] + np.einsum("pkj,pj->pk", ring, w)).min(axis=1)
+        clear[:, j] = np.abs(axial[:, None] + np.einsum("pkj,pj->pk", ring, pp.w)).min(axis=1)
     roots, which = np.unique(chain[s], return_inverse=True)
     worst = np.full((len(roots), PHASES), np.inf)
     np.minimum.at(worst, which, clear)
-    best = steps[np.argmax(worst, axis=1)]
+    best = np.argmax(worst, axis=1)
     moved = np.flatnonzero(chain >= 0)
-    angle = best[np.searchsorted(roots, chain[moved])] * sense[moved]
+    angle = steps[best][np.searchsorted(roots, chain[moved])] * sense[moved]
     circle[moved] = _turned(circle[moved], u[moved], angle)
+    return clear[np.arange(len(s)), best[which]]
 
 
 @dataclass(frozen=True)
@@ -181,15 +209,12 @@ class PairedEnds:
         Per strut end and strip k (between slots k and k + 1): the cusp on the strip's end, or -1.
     cusps : (c, 6) int
         Per pair: its node, its two cusps (into ``points``) and the ``(strut, end)`` of both ends, ``a`` then ``b``.
-    failed : (f,) int
-        Nodes with a ring vertex within :data:`NEAR_PLANE` of a bisector plane, or a ring that the plane does not cross.
     """
 
     points: np.ndarray
     start: np.ndarray
     extra: np.ndarray
     cusps: np.ndarray
-    failed: np.ndarray
 
 
 def paired_ends(
@@ -218,23 +243,19 @@ def paired_ends(
     m, n = circle.shape[:2]
     start = np.full((m, 2, n), -1, dtype=np.int64)
     extra = np.full((m, 2, n), -1, dtype=np.int64)
-    pairs = pair_list(partner)
-    if not len(pairs):
-        return PairedEnds(np.zeros((0, 3)), start, extra, np.zeros((0, 6), np.int64), np.zeros(0, np.int64))
-    a, b = pairs[:, :2], pairs[:, 2:]
+    pp = pair_planes(u, partner)
+    a, b, da, w = pp.a, pp.b, pp.da, pp.w
+    if not len(a):
+        return PairedEnds(np.zeros((0, 3)), start, extra, np.zeros((0, 6), np.int64))
     centre = nodes[struts[a[:, 0], a[:, 1]]]
-    da = outward(u, a)
-    w = da - outward(u, b)
-    w /= np.linalg.norm(w, axis=1, keepdims=True)  # towards a's side
     ta, ra = t_end[a[:, 0], a[:, 1]], rho_end[a[:, 0], a[:, 1]]
     ring = ta[:, None, None] * da[:, None, :] + ra[:, None, None] * circle[a[:, 0]]  # (p, n, 3), from the centre
     side = np.einsum("pkj,pj->pk", ring, w)
     kept = side > 0
     turn = kept != np.roll(kept, -1, axis=1)  # strip k's ring edge crosses P
-    turns = np.count_nonzero(turn, axis=1)
-    bad = (np.abs(side) < NEAR_PLANE * ra[:, None]).any(axis=1) | ((turns != 2) & (turns != 0))
-    # With no turn the polygons do not reach P, though the circles do: the two tubes lie on either side, apart.
-    apart = turns == 0
+    # No vertex lies on P (mirrored_circles leaves such nodes out), so P crosses the convex ring twice or not at all.
+    # With no crossing the polygons do not reach P, though the circles do: the two tubes lie on either side, apart.
+    crossed = turn.any(axis=1)
     # Generators of a's dropped vertices start on P; the mirrored generators of b start there too.
     along = -side / np.einsum("pj,pj->p", da, w)[:, None]
     cross = centre[:, None, :] + ring + along[..., None] * da[:, None, :]
@@ -243,27 +264,24 @@ def paired_ends(
     with np.errstate(divide="ignore", invalid="ignore"):
         lam = np.where(turn, side / (side - nside), 0.0)
     cusp = centre[:, None, :] + ring + lam[..., None] * (nxt - ring)
-    good = ~bad & ~apart
-    drop = ~kept & good[:, None]
-    cut = turn & good[:, None]
-    points = np.vstack([cross[drop], cusp[cut]])
-    ids = np.full((len(pairs), n), -1, dtype=np.int64)
+    drop = ~kept & crossed[:, None]
+    points = np.vstack([cross[drop], cusp[turn]])
+    ids = np.full((len(a), n), -1, dtype=np.int64)
     ids[drop] = np.arange(np.count_nonzero(drop))
-    cids = np.full((len(pairs), n), -1, dtype=np.int64)
-    cids[cut] = np.count_nonzero(drop) + np.arange(np.count_nonzero(cut))
-    slot, strip = mirror_maps(n, a[:, 1] == b[:, 1])
-    rows = np.arange(len(pairs))[:, None]
-    g = np.flatnonzero(good)
+    cids = np.full((len(a), n), -1, dtype=np.int64)
+    cids[turn] = np.count_nonzero(drop) + np.arange(np.count_nonzero(turn))
+    slot, strip = mirror_maps(n, pp.reverse)
+    rows = np.arange(len(a))[:, None]
+    g = np.flatnonzero(crossed)
     start[a[g, 0], a[g, 1]] = ids[g]
     extra[a[g, 0], a[g, 1]] = cids[g]
-    sb = np.full((len(pairs), n), -1, dtype=np.int64)
+    sb = np.full((len(a), n), -1, dtype=np.int64)
     sb[rows, slot] = ids
     start[b[g, 0], b[g, 1]] = sb[g]
     extra[b[g, 0], b[g, 1]] = cids[rows, strip][g]
-    two = np.sort(np.where(cut, cids, np.iinfo(np.int64).max), axis=1)[:, :2]
+    two = np.sort(np.where(turn, cids, np.iinfo(np.int64).max), axis=1)[:, :2]
     cusps = np.column_stack([struts[a[:, 0], a[:, 1]], two, a, b])[g]
-    failed = np.unique(struts[a[bad, 0], a[bad, 1]])
-    return PairedEnds(points, start, extra, cusps, failed)
+    return PairedEnds(points, start, extra, cusps)
 
 
 def strip_faces(S: np.ndarray, E: np.ndarray, ex0: np.ndarray, ex1: np.ndarray) -> np.ndarray:

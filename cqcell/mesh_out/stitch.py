@@ -241,8 +241,8 @@ def _pairs(nodes, struts, radii_ends, layout, clean, u, t_end, rho_end, k, gap, 
         paired &= ~trim.forced
         paired[struts[trim.axis_planes > 0].ravel()] = False  # their rings are sectors, not mirror images
     partner = {e: o for e, o in partner.items() if paired[struts[e]]}
-    circle, cycles = mirrored_circles(circle, u, struts, partner, t_end, rho_end)
-    paired[cycles] = False
+    circle, unpaired = mirrored_circles(circle, u, struts, partner, t_end, rho_end)
+    paired[unpaired] = False
     return paired, {e: o for e, o in partner.items() if paired[struts[e]]}, circle
 
 
@@ -329,8 +329,6 @@ def _assemble(
     m = len(struts)
     direct = clean | paired  # nodes built as hulls
     pe = paired_ends(nodes, struts, u, t_end, rho_end, circle, partner)
-    if len(pe.failed):
-        raise _NodeFailed(pe.failed.tolist())
     # Vertex blocks: a ring on the sphere at each hull's end, a cut ring at M for struts touching a union hub,
     # and the paired ends' generator starts and cusps.
     end_ring = np.full((m, 2, n), -1, dtype=np.int64)

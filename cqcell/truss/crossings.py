@@ -109,7 +109,7 @@ def crossing_pairs(
 def _reach(a, b, sep, slack, radii_ends, cylinder, length, cut, t, min_overlap=_CLEAR) -> np.ndarray:
     """Axial reach of the half-ellipse where the holes of ends ``a`` and ``b`` (p, 2) of one node cross; inf where the face-by-face build cannot use it.
 
-    ``sep`` and ``slack`` (p,) are the pairs' angle and rim gap (:func:`~cqcell.truss.hubs.hole_slack`).
+    ``sep`` and ``slack`` (p,) are the pairs' angle and rim gap (:func:`~cqcell.truss.hubs.hole_slack_blocks`).
     """
     (si, ei), (sj, ej) = a.T, b.T
     r = radii_ends[si, ei]

@@ -185,6 +185,16 @@ def end_rings(struts: np.ndarray, radii_ends: np.ndarray, R: np.ndarray, length:
     return t, rho
 
 
+def _ends_sorted(struts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every strut end, grouped by node: ``(strut, end)`` rows (2m, 2), their nodes (2m,), and where each node's run starts, then 2m."""
+    m = len(struts)
+    ends = np.column_stack([np.tile(np.arange(m), 2), np.repeat([0, 1], m)])
+    nodes_of = np.concatenate([struts[:, 0], struts[:, 1]])
+    order = np.argsort(nodes_of, kind="stable")
+    ends, nodes_of = ends[order], nodes_of[order]
+    return ends, nodes_of, np.flatnonzero(np.r_[True, nodes_of[1:] != nodes_of[:-1], True]) if m else np.zeros(1, np.int64)
+
+
 def ends_by_node(struts: np.ndarray):
     """Yield, node by node, the strut ends that meet there.
 
@@ -194,13 +204,9 @@ def ends_by_node(struts: np.ndarray):
     ends : (k, 2) int
         ``(strut, end)`` rows; ``end`` is 0 at the strut's first node.
     """
-    m = len(struts)
-    ends = np.column_stack([np.tile(np.arange(m), 2), np.repeat([0, 1], m)])
-    nodes_of = np.concatenate([struts[:, 0], struts[:, 1]])
-    order = np.argsort(nodes_of, kind="stable")
-    bounds = np.flatnonzero(np.r_[True, nodes_of[order][1:] != nodes_of[order][:-1], True])
+    ends, nodes_of, bounds = _ends_sorted(struts)
     for s, e in zip(bounds[:-1], bounds[1:]):
-        yield int(nodes_of[order[s]]), ends[order[s:e]]
+        yield int(nodes_of[s]), ends[s:e]
 
 
 def holes_by_node(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray):
@@ -229,18 +235,10 @@ def holes_by_node(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndar
         yield v, dirs, np.arctan2(rho[se[:, 0], se[:, 1]], t[se[:, 0], se[:, 1]]), se
 
 
-def hole_slack(dirs: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Angles between a node's holes and the gaps between their rims, both (k, k) radians (inf on the diagonal).
-
-    A negative gap means the two holes overlap.
-    """
-    sep = np.arccos(np.clip(dirs @ dirs.T, -1, 1))
-    np.fill_diagonal(sep, np.inf)
-    return sep, sep - alpha[:, None] - alpha[None, :]
-
-
 def hole_slack_blocks(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.ndarray, block: int = 4096):
-    """Yield :func:`hole_slack` for blocks of nodes at once, each node's holes padded to the block's largest count.
+    """Yield, for blocks of nodes at once, the angles between each node's holes and the gaps between their rims.
+
+    Each node's holes are padded to the block's largest count. A negative gap means the two holes overlap.
 
     Parameters
     ----------
@@ -258,19 +256,14 @@ def hole_slack_blocks(struts: np.ndarray, u: np.ndarray, t: np.ndarray, rho: np.
     ends : (b, k, 2) int
         The ``(strut, end)`` of each hole; -1 in the padding.
     sep, slack : (b, k, k) float
-        As :func:`hole_slack` gives them, inf on the diagonal and in the padding.
+        Radians between the holes' axes, and between their rims; inf on the diagonal and in the padding.
     """
-    m = len(struts)
-    ends = np.column_stack([np.tile(np.arange(m), 2), np.repeat([0, 1], m)])
-    nodes_of = np.concatenate([struts[:, 0], struts[:, 1]])
-    order = np.argsort(nodes_of, kind="stable")
-    ends, nodes_of = ends[order], nodes_of[order]
-    first = np.flatnonzero(np.r_[True, nodes_of[1:] != nodes_of[:-1]]) if m else np.zeros(0, np.int64)
-    counts = np.diff(np.r_[first, len(nodes_of)])
+    ends, nodes_of, bounds = _ends_sorted(struts)
+    first, counts = bounds[:-1], np.diff(bounds)
     slot = np.arange(len(nodes_of)) - np.repeat(first, counts)
     for b0 in range(0, len(first), block):
         b1 = min(b0 + block, len(first))
-        lo, hi = first[b0], first[b1] if b1 < len(first) else len(nodes_of)
+        lo, hi = bounds[b0], bounds[b1]
         k = int(counts[b0:b1].max())
         row = np.repeat(np.arange(b1 - b0), counts[b0:b1])
         padded = np.full((b1 - b0, k, 2), -1, dtype=np.int64)
