@@ -23,6 +23,16 @@ def test_interval_assignment_has_the_known_optimum():
     assert counts.tolist() == [2, 1, 3, 1, 1]  # 0.6 + 0.3 + 0 off, against 1.7 for (1, 1, 2); 1 + 1 is even
 
 
+def test_interval_assignment_spreads_a_fixed_sum_evenly():
+    # A hole of two half circles, 1.57 L each, whose box needs 8 nodes round it: every split with both halves
+    # at or above their targets is as close in the first term, and only the even one spreads the excess.
+    counts = assign_intervals(Layout(np.array([1.57, 1.57]), fixed=[([0, 1], 8)]), 1.0)
+    assert counts.tolist() == [4, 4]
+    # Three curves of unequal length share 9 segments about in proportion (2.25, 2.25, 4.5), not 3 each.
+    counts = assign_intervals(Layout(np.array([1.0, 1.0, 2.0]), fixed=[([0, 1, 2], 9)]), 1.0)
+    assert counts.tolist() == [2, 2, 5]
+
+
 def test_interval_assignment_reports_an_impossible_layout():
     # One curve must equal itself plus another curve of at least one segment.
     with pytest.raises(MeshError, match="no segment counts"):
@@ -125,6 +135,38 @@ def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(t
     on_caps = [np.isin(m.quad_partition, caps).sum(), np.isin(m.tri_partition, caps).sum()]
     assert on_caps[0] / sum(on_caps) >= 0.9  # the target where L is near the hole diameter
     assert len(m.quads) / m.n_elements >= 0.9
+
+
+def test_bolt_holes_near_the_corners_get_boxes_on_the_outline_and_even_rings(tmp_path):
+    """At L = 6.5, the hole diameter, the corner holes lie 8 mm from two edges: their boxes stand on the outline."""
+    import cadquery as cq
+
+    from cqcell.config import Config, Mesher
+    from cqcell.inputs import prepare
+    from cqcell.mesh.build import build_surface_mesh
+
+    plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
+    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    step = tmp_path / "plate.step"
+    cq.exporters.export(plate, str(step))
+    cfg = Config(cell_size=6.5, offset=3.25)
+    s = prepare(step, cfg).surface
+    m = build_surface_mesh(s, None, 6.5, cfg.angle_criterion, mesher=Mesher.PATCHES)
+    assert not any(m.conformity().values())
+    caps = np.unique(m.partitions.labels[np.abs(s.normals[:, 2]) > 0.999])
+    on_caps = np.isin(m.quad_partition, caps).sum(), np.isin(m.tri_partition, caps).sum()
+    assert on_caps[0] / sum(on_caps) >= 0.95  # the grid mesher's caps: 194 quads and 32 triangles
+    # Each hole's rim on the top: 8 segments, which its two arcs (about 200 and 160 degrees) share 4 and 4, not 6 and 2.
+    centres = np.array([(x, y) for x in (-32, 32) for y in (-22, 22)] + [(-15, 0), (15, 0)], float)
+    P = m.points
+    edges = np.unique(
+        np.sort(np.vstack([np.stack([e, np.roll(e, -1, axis=1)], axis=2).reshape(-1, 2) for e in (m.quads, m.tris)]), axis=1), axis=0
+    )
+    for c in centres:
+        on = (np.abs(np.hypot(P[:, 0] - c[0], P[:, 1] - c[1]) - 3.25) < 0.05) & (np.abs(P[:, 2] - 3.0) < 1e-6)
+        rim = edges[on[edges].all(axis=1)]
+        lengths = np.linalg.norm(P[rim[:, 0]] - P[rim[:, 1]], axis=1)
+        assert len(rim) == 8 and lengths.max() / lengths.min() < 1.3
 
 
 @pytest.mark.parametrize("cell", [4.0, 5.0])

@@ -31,6 +31,8 @@ CLEARANCE = 0.15
 """Least gap between a hole and its box, in cell sides."""
 BOX_MARGIN = 0.5
 """A hole's box spans its extent plus this, in cell sides, rounded up to whole cells."""
+BOX_REACH = 1.0
+"""Farthest a box's centre may lie from its hole's before the boxes are centred, in cell sides."""
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,7 @@ def holed_plate_partition(
         if hole is None or len(hring) != 2 * sum(hole.cells):
             return _no(plate, "a hole has other nodes than its box")
         nu, nv = hole.cells
-        box = _place_box(grid, keep_cell, huv, nu, nv)
+        box = _place_box(grid, keep_cell, huv, nu, nv, BOX_REACH * L)
         if box is None:
             return _no(plate, "no room for a hole's box")
         i0, j0 = box
@@ -225,14 +227,22 @@ def _no(plate: HoledPlate, why: str) -> None:
     return None
 
 
-def _place_box(grid: np.ndarray, free: np.ndarray, huv: np.ndarray, nu: int, nv: int) -> tuple[int, int] | None:
-    """The box of nu x nv free cells, a cell from the outline and from other boxes, centred nearest the hole."""
+def _place_box(grid: np.ndarray, free: np.ndarray, huv: np.ndarray, nu: int, nv: int, reach: float) -> tuple[int, int] | None:
+    """The box of nu x nv free cells, a cell from other boxes, centred nearest the hole; None if no box lies within ``reach``.
+
+    A box may stand on the outline: a hole nearer an edge than a cell and a
+    half (a corner bolt hole) then has the outline as its box's side. A box
+    kept a cell inside the outline there lay off the hole by most of a cell
+    and took the nearest free cells, far from the hole, once its neighbours
+    had taken the cells around it; centring such a box on its hole folded
+    the grid.
+    """
     n, m = free.shape
     centre = _centroid(huv)
-    best, best_d = None, np.inf
-    for i0 in range(1, n - nu):
-        for j0 in range(1, m - nv):
-            if not free[i0 - 1 : i0 + nu + 1, j0 - 1 : j0 + nv + 1].all():
+    best, best_d = None, reach
+    for i0 in range(n - nu + 1):
+        for j0 in range(m - nv + 1):
+            if not free[max(i0 - 1, 0) : i0 + nu + 1, max(j0 - 1, 0) : j0 + nv + 1].all():
                 continue
             d = float(np.linalg.norm(0.25 * (grid[i0, j0] + grid[i0 + nu, j0] + grid[i0, j0 + nv] + grid[i0 + nu, j0 + nv]) - centre))
             if d < best_d:

@@ -12,6 +12,8 @@ sides towards the patch's mean span across them (:attr:`Layout.spans`). A
 doubly curved patch is wider in its middle than along its sides (a
 capsule's side strip, a sphere's cap), and where opposite sides differ,
 every count between their targets costs the same in the first term.
+A third, lighter still (:data:`SPREAD_WEIGHT`), breaks the ties that remain
+where a sum is fixed, towards segments alike in length.
 """
 
 from __future__ import annotations
@@ -26,6 +28,17 @@ from ..errors import MeshError
 
 SPAN_WEIGHT = 0.5
 """Weight of the mean-span term against the sides' own targets."""
+SPREAD_STEPS, SPREAD_WEIGHT = 4, 1e-3
+"""A curve's deviation past 1/2, 1, 3/2 and 2 of its target costs this much more per segment at each step, to break ties.
+
+Where a sum is fixed (the curves around a hole), every split that keeps
+each curve at or above its target costs the same in the first term: a
+6.5 mm hole of two half circles at L = 6.5, with 8 segments to share, took
+6 and 2 as readily as 4 and 4. The steps make the cost convex, about the
+deviation squared over the target, so that among the closest assignments
+the one whose curves' segments come out most alike in length wins; they
+are too light to outweigh the first term.
+"""
 
 
 @dataclass(frozen=True)
@@ -88,9 +101,11 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
     n_even = len(layout.even)
     n_pairs = len(layout.equal)
     # Variables: counts n (c), deviations t >= |n - target| (c), k with sum = 2 k per even constraint,
-    # and per equal pair a deviation s >= |sum left + sum right - their targets|.
-    nv = 2 * c + n_even + n_pairs
-    cost = np.r_[np.zeros(c), np.ones(c), np.zeros(n_even), np.full(n_pairs, SPAN_WEIGHT)]
+    # per equal pair a deviation s >= |sum left + sum right - their targets|, and per curve and step j
+    # the excess e_j >= |n - target| - j w / 2, with w = max(target, 1 / 2).
+    n_spread = SPREAD_STEPS * c
+    nv = 2 * c + n_even + n_pairs + n_spread
+    cost = np.r_[np.zeros(c), np.ones(c), np.zeros(n_even), np.full(n_pairs, SPAN_WEIGHT), np.full(n_spread, SPREAD_WEIGHT)]
     rows, lo, hi = [], [], []
 
     def row() -> np.ndarray:
@@ -103,6 +118,13 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
         b = row()
         b[i], b[c + i] = 1.0, 1.0  # n + t >= target
         rows.append(b), lo.append(target[i]), hi.append(np.inf)
+        w = max(float(target[i]), 0.5)
+        for j in range(SPREAD_STEPS):
+            e = 2 * c + n_even + n_pairs + j * c + i
+            for sign in (1.0, -1.0):
+                a = row()
+                a[i], a[e] = sign, -1.0  # sign * (n - target) - e <= (j + 1) w / 2
+                rows.append(a), lo.append(-np.inf), hi.append(sign * target[i] + 0.5 * (j + 1) * w)
     for j, (left, right) in enumerate(layout.equal):
         a = row()
         np.add.at(a, np.asarray(left, int), 1.0)
@@ -125,11 +147,15 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
         np.add.at(a, np.asarray(curves, int), 1.0)
         a[2 * c + j] = -2.0
         rows.append(a), lo.append(0.0), hi.append(0.0)
-    integrality = np.r_[np.ones(c), np.zeros(c), np.ones(n_even), np.zeros(n_pairs)]
+    integrality = np.r_[np.ones(c), np.zeros(c), np.ones(n_even), np.zeros(n_pairs), np.zeros(n_spread)]
     bounds = Bounds(
-        np.r_[np.broadcast_to(np.asarray(minimum, float), (c,)), np.zeros(c), np.zeros(n_even), np.zeros(n_pairs)], np.full(nv, np.inf)
+        np.r_[np.broadcast_to(np.asarray(minimum, float), (c,)), np.zeros(c), np.zeros(n_even), np.zeros(n_pairs), np.zeros(n_spread)],
+        np.full(nv, np.inf),
     )
-    res = milp(cost, constraints=LinearConstraint(np.array(rows), lo, hi), integrality=integrality, bounds=bounds)
+    # Solved to optimality: HiGHS's default gap (1e-4 of the objective) is wider than the ties the steps break.
+    res = milp(
+        cost, constraints=LinearConstraint(np.array(rows), lo, hi), integrality=integrality, bounds=bounds, options={"mip_rel_gap": 1e-9}
+    )
     if res.status != 0 or res.x is None:
         raise MeshError(f"no segment counts satisfy the patch layout ({res.message})")
     return np.round(res.x[:c]).astype(np.int64)
