@@ -25,6 +25,7 @@ stitch falls back to one batch union.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 
 import manifold3d as m3
@@ -551,8 +552,13 @@ def _start_hulls(workers, pending: list, n: int) -> tuple[list, object]:
 
 def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:
     """Closed prism between two (n, 3) rings of the same angular frame, ring0 -> ring1 along +axis."""
-    n = len(ring0)
     v = np.vstack([ring0, ring1])
+    return m3.Manifold(m3.Mesh64(vert_properties=v.astype(np.float64), tri_verts=_prism_triangles(len(ring0))))
+
+
+@functools.cache
+def _prism_triangles(n: int) -> np.ndarray:
+    """(4 n - 4, 3) uint32: the sides and both end fans of a prism on two n-rings; a hub union builds thousands."""
     j = np.arange(n)
     j1 = (j + 1) % n
     side = np.r_[np.column_stack([j, j1, n + j]), np.column_stack([j1, n + j1, n + j])]
@@ -560,7 +566,8 @@ def _prism(ring0: np.ndarray, ring1: np.ndarray) -> m3.Manifold:
     bottom = np.column_stack([np.zeros(n - 2, np.int64), fan + 1, fan])
     top = np.column_stack([np.full(n - 2, n), n + fan, n + fan + 1])
     tri = np.vstack([side, bottom, top]).astype(np.uint32)
-    return m3.Manifold(m3.Mesh64(vert_properties=v.astype(np.float64), tri_verts=tri))
+    tri.flags.writeable = False
+    return tri
 
 
 def _hub_pieces(nodes, struts, radii_ends, layout, clean, split, circle, k) -> dict[int, dict]:
