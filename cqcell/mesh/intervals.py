@@ -29,15 +29,16 @@ from ..errors import MeshError
 SPAN_WEIGHT = 0.5
 """Weight of the mean-span term against the sides' own targets."""
 SPREAD_STEPS, SPREAD_WEIGHT = 4, 1e-3
-"""A curve's deviation past 1/2, 1, 3/2 and 2 of its target costs this much more per segment at each step, to break ties.
+"""A curve in a fixed sum whose deviation passes 1/2, 1, 3/2 and 2 of its target costs this much more per segment at each step.
 
 Where a sum is fixed (the curves around a hole), every split that keeps
 each curve at or above its target costs the same in the first term: a
-6.5 mm hole of two half circles at L = 6.5, with 8 segments to share, took
-6 and 2 as readily as 4 and 4. The steps make the cost convex, about the
-deviation squared over the target, so that among the closest assignments
-the one whose curves' segments come out most alike in length wins; they
-are too light to outweigh the first term.
+6.5 mm hole of two arcs at L = 6.5, with 8 segments to share, took 6 and 2
+as readily as 4 and 4. The steps make the cost convex there, about the
+deviation squared over the target, so that the split closest to the
+curves' lengths wins; they are too light to outweigh the first term. Only
+the curves of fixed sums take them: on every curve they made the program
+of the real-parts brick (168 curves) take 3.1 s instead of 0.1 s.
 """
 
 
@@ -101,9 +102,10 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
     n_even = len(layout.even)
     n_pairs = len(layout.equal)
     # Variables: counts n (c), deviations t >= |n - target| (c), k with sum = 2 k per even constraint,
-    # per equal pair a deviation s >= |sum left + sum right - their targets|, and per curve and step j
-    # the excess e_j >= |n - target| - j w / 2, with w = max(target, 1 / 2).
-    n_spread = SPREAD_STEPS * c
+    # per equal pair a deviation s >= |sum left + sum right - their targets|, and per curve of a fixed sum
+    # and step j the excess e_j >= |n - target| - j w / 2, with w = max(target, 1 / 2).
+    spread = sorted({int(i) for curves, _ in layout.fixed for i in curves})
+    n_spread = SPREAD_STEPS * len(spread)
     nv = 2 * c + n_even + n_pairs + n_spread
     cost = np.r_[np.zeros(c), np.ones(c), np.zeros(n_even), np.full(n_pairs, SPAN_WEIGHT), np.full(n_spread, SPREAD_WEIGHT)]
     rows, lo, hi = [], [], []
@@ -118,9 +120,10 @@ def assign_intervals(layout: Layout, cell_size: float, minimum: int | np.ndarray
         b = row()
         b[i], b[c + i] = 1.0, 1.0  # n + t >= target
         rows.append(b), lo.append(target[i]), hi.append(np.inf)
+    for k, i in enumerate(spread):
         w = max(float(target[i]), 0.5)
         for j in range(SPREAD_STEPS):
-            e = 2 * c + n_even + n_pairs + j * c + i
+            e = 2 * c + n_even + n_pairs + j * len(spread) + k
             for sign in (1.0, -1.0):
                 a = row()
                 a[i], a[e] = sign, -1.0  # sign * (n - target) - e <= (j + 1) w / 2
