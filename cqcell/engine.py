@@ -128,7 +128,7 @@ class Engine:
         logging.getLogger("distributed").setLevel(logging.ERROR)
         before = set(SpecCluster._instances)
         try:
-            with main_hidden(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
+            with main_hidden(), _sigint_held(), dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
                 self._cluster = LocalCluster(
                     n_workers=self.size,
                     threads_per_worker=1,
@@ -339,6 +339,30 @@ def _sigint_ignored() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Ctrl-C held back in this thread while the cluster starts, and taken when it has.
+
+    A worker process that a terminal's Ctrl-C reached while it was still
+    importing printed a KeyboardInterrupt traceback (a loaded machine, where
+    that import takes seconds). The signal mask, unlike a handler, passes to
+    the cluster's thread created meanwhile and to every process spawned from
+    it, restarted workers included, from their first instruction; their own
+    set-up then ignores Ctrl-C. Held, not ignored, the run's own Ctrl-C is
+    delivered when the mask is restored.
+    """
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _side_loop(conn, preload: tuple[str, ...] = ()) -> None:

@@ -8,6 +8,7 @@ import logging
 import os
 import pickle
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -295,6 +296,23 @@ def test_a_task_past_its_time_limit_is_stopped_with_its_worker_and_the_engine_go
         assert engine.submit(sum, [1, 2, 3]).result(timeout=60) == 6
         pids = set(engine.client().run(os.getpid).values())
     assert len(pids) == 2 and os.getpid() not in pids and pid != os.getpid()
+
+
+def _sigint_blocked(pid: int) -> bool:
+    """Whether SIGINT is in the blocked-signal mask of process ``pid`` (Linux)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigBlk:"):
+            return bool(int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1)
+    raise AssertionError(f"no SigBlk line for {pid}")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the signal masks from /proc")
+def test_workers_hold_ctrl_c_from_their_first_instruction_and_this_process_takes_it_again():
+    # A Ctrl-C that reached a worker while it was still importing printed its traceback into the run's stderr.
+    with Engine(workers=2) as engine:
+        pids = set(engine.client().run(os.getpid).values())
+        assert len(pids) == 2 and all(_sigint_blocked(pid) for pid in pids)
+        assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
 
 
 def _echo_sum(a: np.ndarray) -> tuple[np.ndarray, float]:
