@@ -309,26 +309,24 @@ def _snap(node_cuts: list, strut_cuts: list, length: float) -> None:
 
 
 def crosses(cut: np.ndarray, p0: np.ndarray, p1: np.ndarray, r0: float, r1: float, tol: float) -> bool:
-    """Whether a cone or cylinder from ``p0`` (radius r0) to ``p1`` (r1) reaches into the region ``cut`` removes."""
-    if len(cut) == 1:
-        return _crosses_plane(cut[0].tolist(), p0.tolist(), p1.tolist(), float(r0), float(r1), float(tol))
-    u = p1 - p0
-    u = u / max(np.linalg.norm(u), 1e-300)
-    s = np.sqrt(np.maximum(1 - (cut[:, :3] @ u) ** 2, 0))
-    low = np.minimum(cut[:, :3] @ p0 - cut[:, 3] - r0 * s, cut[:, :3] @ p1 - cut[:, 3] - r1 * s)
-    return bool(np.all(low < -tol))  # the removed region is where every plane of the cut is crossed
+    """Whether a cone or cylinder from ``p0`` (radius r0) to ``p1`` (r1) reaches into the region ``cut`` removes.
 
-
-def _crosses_plane(plane: list, p0: list, p1: list, r0: float, r1: float, tol: float) -> bool:
-    """:func:`crosses` for a cut of one plane, in floats: the trim plan and the hub unions ask it about 20,000 times on a plate."""
-    nx, ny, nz, c = plane
-    ux, uy, uz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    The removed region is where every plane of the cut is crossed. Worked in
+    plain floats: the trim plan and the hub unions ask it about 20,000 times
+    on a plate, about one plane at a time (4.5 us a call, against 66 us with
+    numpy on arrays of one row).
+    """
+    a, b = p0.tolist(), p1.tolist()
+    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
     norm = max(math.sqrt(ux * ux + uy * uy + uz * uz), 1e-300)
-    nu = (nx * ux + ny * uy + nz * uz) / norm
-    s = math.sqrt(max(1 - nu * nu, 0.0))
-    low0 = nx * p0[0] + ny * p0[1] + nz * p0[2] - c - r0 * s
-    low1 = nx * p1[0] + ny * p1[1] + nz * p1[2] - c - r1 * s
-    return min(low0, low1) < -tol
+    for nx, ny, nz, c in cut.tolist():
+        nu = (nx * ux + ny * uy + nz * uz) / norm
+        s = math.sqrt(max(1 - nu * nu, 0.0))
+        low0 = nx * a[0] + ny * a[1] + nz * a[2] - c - r0 * s
+        low1 = nx * b[0] + ny * b[1] + nz * b[2] - c - r1 * s
+        if min(low0, low1) >= -tol:
+            return False
+    return True
 
 
 def sphere_crosses(cut: np.ndarray, c: np.ndarray, R: float, tol: float) -> bool:
