@@ -107,19 +107,25 @@ def test_optimiser_squares_up_a_distorted_grid_and_keeps_fixed_nodes():
     assert np.allclose(out[free], uv[free], atol=1e-3)  # the square grid is the optimum
 
 
-def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(tmp_path):
-    """The top and bottom of a plate with six holes are one partition each; patches give them rings of quads."""
+def _bolt_plate_step(tmp_path):
+    """The pure-quad issue's 80 x 60 x 6 mm plate with six 6.5 mm holes, four of them 8 mm from two edges, as STEP."""
     import cadquery as cq
-
-    from cqcell.config import Config, Mesher
-    from cqcell.inputs import prepare
-    from cqcell.mesh.build import build_surface_mesh
-    from cqcell.mesh.partition import is_planar_with_holes, partition
 
     plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
     plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
     step = tmp_path / "plate.step"
     cq.exporters.export(plate, str(step))
+    return step
+
+
+def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(tmp_path):
+    """The top and bottom of a plate with six holes are one partition each; patches give them rings of quads."""
+    from cqcell.config import Config, Mesher
+    from cqcell.inputs import prepare
+    from cqcell.mesh.build import build_surface_mesh
+    from cqcell.mesh.partition import is_planar_with_holes, partition
+
+    step = _bolt_plate_step(tmp_path)
     cfg = Config(cell_size=5.0, offset=2.5)
     s = prepare(step, cfg).surface
     parts = partition(s, cfg.angle_criterion)
@@ -139,16 +145,11 @@ def test_a_cad_plate_with_bolt_holes_keeps_its_faces_whole_and_meshes_in_quads(t
 
 def test_bolt_holes_near_the_corners_get_boxes_on_the_outline_and_even_rings(tmp_path):
     """At L = 6.5, the hole diameter, the corner holes lie 8 mm from two edges: their boxes stand on the outline."""
-    import cadquery as cq
-
     from cqcell.config import Config, Mesher
     from cqcell.inputs import prepare
     from cqcell.mesh.build import build_surface_mesh
 
-    plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
-    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
-    step = tmp_path / "plate.step"
-    cq.exporters.export(plate, str(step))
+    step = _bolt_plate_step(tmp_path)
     cfg = Config(cell_size=6.5, offset=3.25)
     s = prepare(step, cfg).surface
     m = build_surface_mesh(s, None, 6.5, cfg.angle_criterion, mesher=Mesher.PATCHES)
