@@ -271,7 +271,8 @@ def cell_check(cfg: Config, mesh: SurfaceMesh, offsets: OffsetLayers, skins: Ski
     given = cfg.strut_diameter
     wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
     reach = max(float(default_candidates(cfg.cell_size).max()), given or 0.0)
-    kept, crowded = crowded_cells(g, kept_mesh.n_elements, wanted, _closest_struts(g, reach, cfg.cell_size))
+    floor = float(default_candidates(cfg.cell_size)[-1])
+    kept, crowded = crowded_cells(g, kept_mesh.n_elements, wanted, _closest_struts(g, reach, cfg.cell_size), floor)
     left_out = len(offsets.bad_elements) + len(crowded)
     if not np.isfinite(kept):
         return CellCheck(left_out, 0.0)  # too crowded at every diameter tried: the run would stop
@@ -337,9 +338,10 @@ def graph_stage(res: Result, strut_diameter: float | None = None, grading: str |
     if grading is None and cfg.target_density is None:
         # A few distorted cells must not set the diameter of the whole lattice: leave them out.
         wanted = np.array([given]) if given is not None else default_candidates(cfg.cell_size)
-        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances)
+        floor = float(default_candidates(cfg.cell_size)[-1])
+        kept, elements = crowded_cells(g, res.mesh.n_elements, wanted, distances, floor)
         if len(elements):
-            g = _without_cells(res, template, elements, kept)
+            g = _without_cells(res, template, elements, kept if np.isfinite(kept) else floor)
             distances = _closest_struts(g, reach, cfg.cell_size)
             left_out = len(elements)
     report.setdefault("estimates", {})["struts"] = int(len(g.struts))
@@ -491,13 +493,20 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     with_nodes = cfg.nodes is NodeMode.SPHERE
     trim = _trim_plan(res, layout)
     trial = None
+    trim_n = lattice_n
     if trim is not None:
         # The trimmed mesh first: it takes seconds, and where the cuts do not give a sound lattice the run goes on untrimmed.
         from .mesh_out.stl import lattice_mesh
 
         with _timed(report, "stl"):
-            trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, lattice_n, engine, trim)
-        if not trial[1]["check"].ok:
+            if with_nodes and skinned is None:  # skins join every piece of a body's lattice anyway
+                from .mesh_out.parted import trimmed_pieces
+
+                trim_n = trimmed_pieces(g.nodes, g.struts, layout, trim, cfg.segments)
+            trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, trim_n, engine, trim)
+        if trial[1]["check"].ok:
+            pieces = trim_n if skinned is None else pieces
+        else:
             report["timings_s"]["stl_trim_attempt"] = report["timings_s"].pop("stl")  # the untrimmed mesh's time comes next
             trim, trial = _trim_failed(res, f"the trimmed mesh failed its checks ({trial[1]['check'].as_dict()})"), None
     skinned_stl = None
@@ -520,11 +529,13 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     beside = idle if trial is None and _mesh_beside(engine, len(g.struts), stage is not None) else None
     if not cfg.stl_only:
         try:
-            trim, trial = _solid(res, engine, progress, layout, lattice_n, skinned, trim, trial, beside)
+            trim, trial = _solid(res, engine, progress, layout, (lattice_n, trim_n), skinned, trim, trial, beside)
         except BaseException:
             for job in jobs:
                 job.cancel()
             raise
+    if skinned is None:
+        pieces = _trim_parted(report, lattice_n, trim_n if trim is not None else lattice_n)
     job = jobs.pop() if jobs else None
     if job is not None:
         # Fetched before the STEP check starts: a worker reading STEP holds its GIL, and sent the 27 MB of the demo's
@@ -593,8 +604,10 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
 
 
-def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinned, trim, trial, idle=None):
+def _solid(res: Result, engine: Engine, progress, layout, counts: tuple[int, int], skinned, trim, trial, idle=None):
     """The fused B-rep into ``res.solid``, skins too; ``idle`` as :func:`~cqcell.cad.fuse.fuse_lattice` takes it.
+
+    ``counts`` are the solids the lattice makes untrimmed and trimmed (:func:`~cqcell.mesh_out.parted.trimmed_pieces`).
 
     Returns the trim plan and the trimmed mesh that still apply: both None when the trimmed B-rep did not fuse.
     """
@@ -610,12 +623,12 @@ def _solid(res: Result, engine: Engine, progress, layout, lattice_n: int, skinne
     with _timed(report, "brep"):
         args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout)
         try:
-            fused = fuse_lattice(*args, bodies=lattice_n, seams=seams, trim=trim, idle=idle)
+            fused = fuse_lattice(*args, bodies=counts[trim is not None], seams=seams, trim=trim, idle=idle)
         except CadError as exc:
             if trim is None:
                 raise
             trim, trial = _trim_failed(res, f"the trimmed B-rep did not fuse ({exc})"), None
-            fused = fuse_lattice(*args, bodies=lattice_n, seams=seams)
+            fused = fuse_lattice(*args, bodies=counts[0], seams=seams)
     lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
     if skinned is not None:
         with _timed(report, "brep_skins"):
@@ -653,6 +666,20 @@ def _trim_failed(res: Result, reason: str) -> None:
     log.warning("%s; the lattice is built untrimmed, with node spheres standing out of the layer by up to their radius", reason)
     res.report["trim"] |= {"on": False, "failed": reason}
     return None
+
+
+def _trim_parted(report: dict, untrimmed: int, trimmed: int) -> int:
+    """The lattice's count of solids as built (``trimmed`` when the trim held), with a warning where the cuts part pieces."""
+    report["lattice"]["pieces"] = trimmed
+    if trimmed > untrimmed:
+        report["trim"]["pieces_parted"] = trimmed - untrimmed
+        log.warning(
+            "the trim cuts part the lattice into %d pieces where node spheres of separate pieces touched (%d untrimmed): "
+            "they print as separate parts; --no-trim keeps them joined",
+            trimmed,
+            untrimmed,
+        )
+    return trimmed
 
 
 def _trim_plan(res: Result, layout):

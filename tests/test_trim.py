@@ -264,3 +264,44 @@ def test_a_loose_piece_that_the_cuts_part_from_the_lattice_is_left_out(tmp_path)
     assert stl["method"] == "stitched" and stl["loose_removed"] >= 1
     check = check_mesh(res.stl_mesh, 1)
     assert check.ok and check.bodies == 1 and check.open_edges == 0
+
+
+def test_a_tube_whose_two_layers_meet_in_its_wall_is_trimmed_into_its_two_pieces(tmp_path):
+    """A 2 mm tube wall under 1.5 mm layers from both faces: the outer and the inner lattice touch only by node spheres.
+
+    Untrimmed, the touching spheres make the two one solid; the trim cuts each back to its own far offset, so the
+    trimmed mesh has two shells, one each side of the surface where the layers meet. It had been refused for them,
+    and the run fell back to the untrimmed lattice and one batch union (174 s against 52 s on a taller tube).
+    """
+    import cadquery as cq
+    import manifold3d as m3
+
+    from cqcell.config import Config
+    from cqcell.mesh_out.parted import trimmed_pieces
+    from cqcell.pipeline import Stage, hub_layout_of, run
+    from cqcell.truss.hubs import pieces
+    from cqcell.truss.trim import trim_plan
+
+    step = tmp_path / "tube.step"
+    cq.exporters.export(cq.Workplane().circle(12).circle(10).extrude(20), str(step))
+    res = run(step, Config(cell_size=5, offset=1.5, stl_only=True), None, until=Stage.LATTICE, figures=False)
+    rep = res.report
+    assert rep["trim"]["on"] and "failed" not in rep["trim"] and rep["trim"]["pieces_parted"] == 1
+    assert rep["lattice"]["pieces"] == 2 and rep["stl"]["method"] == "stitched" and rep["stl"]["bodies"] == 2
+    shells = res.stl_mesh.split(only_watertight=True)
+    assert len(shells) == 2 and all(s.volume > 0 for s in shells)
+    radius = sorted((np.hypot(*s.vertices[:, :2].T) for s in shells), key=np.mean)
+    assert radius[0].max() < radius[1].min() + 0.01 and 10 < radius[0].max() < 12  # one each side of a faceted surface
+    inner, outer = (
+        m3.Manifold(m3.Mesh(vert_properties=np.asarray(s.vertices, np.float32), tri_verts=np.asarray(s.faces, np.uint32))) for s in shells
+    )
+    assert (inner ^ outer).volume() < 1e-6 * min(inner.volume(), outer.volume())  # they touch, and share no volume
+    # The count itself: untrimmed one solid, trimmed two, from the same spheres and cuts.
+    g = res.graph
+    layout = hub_layout_of(res)
+    assert pieces(len(g.nodes), g.struts, layout.labels) == 1
+    c = res.cells
+    layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
+    surface = (res.surface_faces, np.asarray(res.mesh.on_surface_edge, bool))
+    plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, surface, ("side", "surface", "outer"))
+    assert trimmed_pieces(g.nodes, g.struts, layout, plan, res.config.segments) == 2
