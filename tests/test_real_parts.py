@@ -315,3 +315,32 @@ def test_best_mesh_weighs_left_out_and_thin_cells_and_checks_only_candidates_tha
     assert best_mesh([grid, patches], 0.085, cells(patches)) is grid and asked == [patches, grid]
     thin = lambda mesh: CellCheck(0, 0.5 if mesh is patches else 1.0)  # noqa: E731  (half the nominal strut)
     assert best_mesh([grid, patches], 0.085, thin) is grid
+
+
+def test_cells_whose_struts_meet_are_left_out_even_where_many_are_crowded(caplog):
+    """A bracket with 3 mm gussets under a 3 mm layer: struts of neighbouring cells meet in 36 of its 294 cells.
+
+    More than the share of crowded cells that may be left out to keep a diameter, so none were, and the run
+    stopped with "struts of neighbouring cells meet". No diameter keeps struts apart that meet, so their cells
+    always go; the diameter is then chosen from the rest.
+    """
+    from cqcell.pipeline import graph_stage
+    from cqcell.truss.graph import struts_within
+    from cqcell.truss.spacing import THINNEST, clearance
+
+    bracket = cq.Workplane().box(70, 40, 6).translate((0, 0, 3)).union(cq.Workplane().box(6, 40, 50).translate((-32, 0, 25)))
+    for y in (12, -12):
+        rib = cq.Workplane("XZ").polyline([(-29, 6), (-29, 40), (10, 6)]).close().extrude(3).translate((0, 1.5 + y, 0))
+        bracket = bracket.union(rib)
+    cfg = Config(cell_size=6, offset=3)
+    res = mesh_stage(prepare(bracket, cfg), cfg, {})
+    caplog.set_level("WARNING")
+    graph_stage(res)
+    lat = res.report["lattice"]
+    assert lat["elements_left_out_crowded"] > 0
+    g = res.graph
+    within = struts_within(g.nodes, g.struts, cfg.cell_size)
+    spacing = clearance(g.nodes, g.struts, within)[0]
+    d = lat["strut_diameter"]["nominal"]
+    assert spacing > THINNEST * cfg.cell_size and d < spacing
+    assert any("whose struts would come within" in r.getMessage() for r in caplog.records)

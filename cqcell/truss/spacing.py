@@ -26,6 +26,8 @@ GAP = 0.9
 """Diameter as a fraction of the clearance: neighbouring struts keep a tenth of it free."""
 CROWDED_SHARE = 0.10
 """Largest share of the surface elements left out to keep a diameter; beyond it the diameter shrinks."""
+LEFT_OUT_SHARE = 0.5
+"""Largest share of the surface elements left out because their struts meet; beyond it the run stops."""
 FINEST_PRINT_MM = 0.05
 """Strut diameter in millimetres under which no printer makes a strut (LPBF and SLA print struts of 0.1-0.3 mm)."""
 MM_PER = {"mm": 1.0, "inch": 25.4}
@@ -52,7 +54,7 @@ def clearance(nodes: np.ndarray, struts: np.ndarray, distances: tuple[np.ndarray
 
 
 def crowded_cells(
-    g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple[np.ndarray, np.ndarray]
+    g: LatticeGraph, n_elements: int, diameters: np.ndarray, distances: tuple[np.ndarray, np.ndarray], floor: float = 0.0
 ) -> tuple[float, np.ndarray]:
     """The largest of ``diameters`` that leaving out a few cells allows, and those cells.
 
@@ -66,21 +68,28 @@ def crowded_cells(
         them to a strut they share no node with are crowded at it.
     distances : tuple
         :func:`~cqcell.truss.graph.struts_within` of ``g``, reaching at least the largest diameter.
+    floor : float
+        Struts closer than this (the thinnest strut that prints, :func:`default_candidates`'s last) can
+        be kept apart by no diameter: their cells are left out whatever the share, unless that is more
+        than :data:`LEFT_OUT_SHARE` of the elements.
 
     Returns
     -------
     diameter : float
-        The first candidate whose crowded cells stand on at most
+        The first candidate whose crowded cells, beyond those at ``floor``, stand on at most
         :data:`CROWDED_SHARE` of the elements; NaN when none does.
     elements : (e,) int
-        The surface elements whose cells hold a crowded strut.
+        The surface elements whose cells hold a crowded strut (at ``floor`` only, when the diameter is NaN).
     """
     pairs, dist = distances
+    always = g.elements_of(np.unique(pairs[dist < floor])) if floor > 0 else np.zeros(0, dtype=np.int64)
+    if len(always) > LEFT_OUT_SHARE * n_elements:
+        always = np.zeros(0, dtype=np.int64)  # crowded nearly everywhere: the cells are too large for the layer
     for d in diameters:
-        elements = g.elements_of(np.unique(pairs[dist < d]))
-        if len(elements) <= CROWDED_SHARE * n_elements:
+        elements = np.union1d(always, g.elements_of(np.unique(pairs[dist < d])))
+        if len(elements) - len(always) <= CROWDED_SHARE * n_elements:
             return float(d), elements
-    return float("nan"), np.zeros(0, dtype=np.int64)
+    return float("nan"), always
 
 
 def default_candidates(cell_size: float) -> np.ndarray:
