@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from corpus import bolt_plate
+
 QUADS_TARGET, SKEW_TARGET = 90.0, 2.5
 
 
@@ -31,8 +33,7 @@ def plates() -> dict:
     """name -> CadQuery Workplane."""
     import cadquery as cq
 
-    issue = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
-    issue = issue.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    issue = bolt_plate()
     corners = cq.Workplane().box(60, 40, 6).faces(">Z").workplane().rect(50, 30, forConstruction=True).vertices().hole(4)
     return {
         "80 x 60, six 6.5 mm holes": issue,

@@ -29,7 +29,6 @@ import argparse
 import collections
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -113,10 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     if args.part is None:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from real_parts import _cad_parts
+        from corpus import bolt_plate
 
-        part = _cad_parts()["plate with bolt pattern"][0]
+        part = bolt_plate()
         name = "CadQuery plate with a bolt pattern"
     else:
         part, name = args.part, args.part

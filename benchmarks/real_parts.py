@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from corpus import bolt_plate
 
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 
@@ -37,8 +38,7 @@ def _cad_parts() -> dict:
     """name -> (CadQuery Workplane, wall thickness or None)."""
     import cadquery as cq
 
-    plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
-    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    plate = bolt_plate()
     # The same plate with its outline and the top's edges filleted: cut into disks with its fillets, its top stopped
     # the run with an error at the settings below.
     filleted = cq.Workplane().box(80, 60, 6).edges("|Z").fillet(5).faces(">Z").workplane().rect(64, 44, forConstruction=True)

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from corpus import bolt_plate
 
 from cqcell.config import BoundaryMatching, Flattening, OffsetMethod
 from cqcell.mesh.build import build_surface_mesh
@@ -101,8 +102,7 @@ def closed_surfaces() -> list[tuple[str, object, float, float]]:
 
     sphere = np.asarray(trimesh.creation.icosphere(subdivisions=5, radius=1.0).triangles)
     torus = np.asarray(trimesh.creation.torus(major_radius=1.0, minor_radius=0.5, major_sections=100, minor_sections=44).triangles)
-    plate = cq.Workplane().box(80, 60, 6).faces(">Z").workplane().rect(64, 44, forConstruction=True).vertices().hole(6.5)
-    plate = plate.faces(">Z").workplane().pushPoints([(-15, 0), (15, 0)]).hole(6.5)
+    plate = bolt_plate()
     step = Path(tempfile.mkdtemp()) / "plate.step"
     cq.exporters.export(plate, str(step))
     diagonal = float(np.linalg.norm(np.ptp(torus.reshape(-1, 3), axis=0)))
