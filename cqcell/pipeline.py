@@ -7,6 +7,7 @@ a failure never leaves a half-written file where the user looks.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import shutil
@@ -493,17 +494,18 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     with_nodes = cfg.nodes is NodeMode.SPHERE
     trim = _trim_plan(res, layout)
     trial = None
-    trim_n = lattice_n
+    trim_n, trim_layout = lattice_n, layout
     if trim is not None:
         # The trimmed mesh first: it takes seconds, and where the cuts do not give a sound lattice the run goes on untrimmed.
         from .mesh_out.stl import lattice_mesh
 
         with _timed(report, "stl"):
             if with_nodes and skinned is None:  # skins join every piece of a body's lattice anyway
-                from .mesh_out.parted import trimmed_pieces
+                from .mesh_out.parted import trimmed_hubs
 
-                trim_n = trimmed_pieces(g.nodes, g.struts, layout, trim, cfg.segments)
-            trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, layout, with_nodes, cfg.segments, trim_n, engine, trim)
+                labels, trim_n = trimmed_hubs(g.nodes, g.struts, layout, trim, cfg.segments)
+                trim_layout = dataclasses.replace(layout, labels=labels)
+            trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, trim_layout, with_nodes, cfg.segments, trim_n, engine, trim)
         if trial[1]["check"].ok:
             pieces = trim_n if skinned is None else pieces
         else:
@@ -529,7 +531,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
     beside = idle if trial is None and _mesh_beside(engine, len(g.struts), stage is not None) else None
     if not cfg.stl_only:
         try:
-            trim, trial = _solid(res, engine, progress, layout, (lattice_n, trim_n), skinned, trim, trial, beside)
+            trim, trial = _solid(res, engine, progress, (layout, trim_layout), (lattice_n, trim_n), skinned, trim, trial, beside)
         except BaseException:
             for job in jobs:
                 job.cancel()
@@ -604,10 +606,11 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
         report["brep"]["stl_volume_over_step"] = check.volume / res.solid.volume
 
 
-def _solid(res: Result, engine: Engine, progress, layout, counts: tuple[int, int], skinned, trim, trial, idle=None):
+def _solid(res: Result, engine: Engine, progress, layouts: tuple, counts: tuple[int, int], skinned, trim, trial, idle=None):
     """The fused B-rep into ``res.solid``, skins too; ``idle`` as :func:`~cqcell.cad.fuse.fuse_lattice` takes it.
 
-    ``counts`` are the solids the lattice makes untrimmed and trimmed (:func:`~cqcell.mesh_out.parted.trimmed_pieces`).
+    ``layouts`` and ``counts`` are the hub layouts and the solids of the lattice untrimmed and trimmed
+    (:func:`~cqcell.mesh_out.parted.trimmed_hubs`).
 
     Returns the trim plan and the trimmed mesh that still apply: both None when the trimmed B-rep did not fuse.
     """
@@ -621,14 +624,14 @@ def _solid(res: Result, engine: Engine, progress, layout, counts: tuple[int, int
 
         seams = seam_directions(res.surface, g, res.skins)
     with _timed(report, "brep"):
-        args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress, layout)
+        args = (g.nodes, g.struts, g.radii_ends, with_nodes, cfg.node_scale, engine, progress)
         try:
-            fused = fuse_lattice(*args, bodies=counts[trim is not None], seams=seams, trim=trim, idle=idle)
+            fused = fuse_lattice(*args, layouts[trim is not None], bodies=counts[trim is not None], seams=seams, trim=trim, idle=idle)
         except CadError as exc:
             if trim is None:
                 raise
             trim, trial = _trim_failed(res, f"the trimmed B-rep did not fuse ({exc})"), None
-            fused = fuse_lattice(*args, bodies=counts[0], seams=seams)
+            fused = fuse_lattice(*args, layouts[0], bodies=counts[0], seams=seams)
     lattice_volume = fused.volume  # the relative density is the lattice's own, skins aside
     if skinned is not None:
         with _timed(report, "brep_skins"):

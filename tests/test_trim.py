@@ -272,12 +272,13 @@ def test_a_tube_whose_two_layers_meet_in_its_wall_is_trimmed_into_its_two_pieces
     Untrimmed, the touching spheres make the two one solid; the trim cuts each back to its own far offset, so the
     trimmed mesh has two shells, one each side of the surface where the layers meet. It had been refused for them,
     and the run fell back to the untrimmed lattice and one batch union (174 s against 52 s on a taller tube).
+    The hubs are split between the two, so that a boolean hub does not unite cut spheres that meet face to face.
     """
     import cadquery as cq
     import manifold3d as m3
 
     from cqcell.config import Config
-    from cqcell.mesh_out.parted import trimmed_pieces
+    from cqcell.mesh_out.parted import trimmed_hubs
     from cqcell.pipeline import Stage, hub_layout_of, run
     from cqcell.truss.hubs import pieces
     from cqcell.truss.trim import trim_plan
@@ -304,4 +305,9 @@ def test_a_tube_whose_two_layers_meet_in_its_wall_is_trimmed_into_its_two_pieces
     layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
     surface = (res.surface_faces, np.asarray(res.mesh.on_surface_edge, bool))
     plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, surface, ("side", "surface", "outer"))
-    assert trimmed_pieces(g.nodes, g.struts, layout, plan, res.config.segments) == 2
+    labels, count = trimmed_hubs(g.nodes, g.struts, layout, plan, res.config.segments)
+    assert count == 2
+    # Hubs that held spheres of both are split between them, and no strut changes from whole to cut.
+    used = np.unique(g.struts)
+    assert len(np.unique(labels[used])) > len(np.unique(layout.labels[used]))
+    assert np.array_equal(labels[g.struts[:, 0]] != labels[g.struts[:, 1]], layout.split(g.struts))

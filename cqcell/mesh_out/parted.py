@@ -12,6 +12,11 @@ cut as the mesh cuts it (the same polyhedral sphere and planes), and the
 pieces join only where the two cut spheres still share volume. Struts of
 different pieces that overlap are not counted: where they join pieces the
 mesh has fewer shells than this count, and its check refuses it.
+
+A hub that held the touching spheres is split between the pieces as well,
+so that each boolean hub unites only what touches: the cut spheres of two
+parted pieces would meet face to face on the plane that parts them. No
+strut joins two pieces of the graph, so no strut changes from whole to cut.
 """
 
 from __future__ import annotations
@@ -29,8 +34,8 @@ from .stitch import trimmed_manifold
 SHARED = 1e-6
 
 
-def trimmed_pieces(nodes: np.ndarray, struts: np.ndarray, layout: HubLayout, trim: TrimPlan, segments: int) -> int:
-    """Separate solids of the trimmed lattice.
+def trimmed_hubs(nodes: np.ndarray, struts: np.ndarray, layout: HubLayout, trim: TrimPlan, segments: int) -> tuple[np.ndarray, int]:
+    """Hubs split between the pieces that the cuts part, and how many separate solids the trimmed lattice makes.
 
     Parameters
     ----------
@@ -42,6 +47,12 @@ def trimmed_pieces(nodes: np.ndarray, struts: np.ndarray, layout: HubLayout, tri
         Its ``node_cuts`` per node, as :func:`~cqcell.mesh_out.stitch.trimmed_manifold` takes them.
     segments : int
         Segments round a sphere, as the mesh is built.
+
+    Returns
+    -------
+    labels : (n,) int
+        Hub of each node: ``layout.labels`` where nothing parts.
+    pieces : int
     """
     n = len(nodes)
     used = np.unique(struts)
@@ -65,20 +76,40 @@ def trimmed_pieces(nodes: np.ndarray, struts: np.ndarray, layout: HubLayout, tri
         return balls[v]
 
     starts = bounds[:-1]
-    mixed = np.minimum.reduceat(part[members], starts) != np.maximum.reduceat(part[members], starts) if len(members) else []
+    if not len(members):
+        return layout.labels, 0
+    mixed = np.minimum.reduceat(part[members], starts) != np.maximum.reduceat(part[members], starts)
+    labels = layout.labels.copy()
+    fresh = int(labels.max()) + 1
     for a, b in zip(starts[mixed], bounds[1:][mixed]):  # only hubs that hold nodes of two pieces of the graph
         hub = members[a:b]
+        # Within the hub, a node stays with the nodes of its own piece (struts may join them) and with any
+        # sphere of another piece that its cut sphere still shares volume with.
+        side = {int(q): int(q) for q in np.unique(part[hub])}
+
+        def root(q: int) -> int:
+            while side[q] != q:
+                q = side[q]
+            return q
+
         for i, u in enumerate(hub):
             for v in hub[i + 1 :]:
-                if part[u] == part[v] or np.linalg.norm(nodes[u] - nodes[v]) >= layout.R[u] + layout.R[v]:
+                if part[u] == part[v] or root(int(part[u])) == root(int(part[v])):
+                    continue
+                if np.linalg.norm(nodes[u] - nodes[v]) >= layout.R[u] + layout.R[v]:
                     continue
                 small = 4.0 / 3.0 * np.pi * min(layout.R[u], layout.R[v]) ** 3
                 if (ball(int(u)) ^ ball(int(v))).volume() > SHARED * small:
                     joins.append((part[u], part[v]))
-    k = int(part.max()) + 1 if n else 0
+                    side[root(int(part[u]))] = root(int(part[v]))
+        roots = sorted({root(q) for q in side})
+        for q in roots[1:]:  # the first keeps the hub's label
+            labels[hub[[root(int(x)) == q for x in part[hub]]]] = fresh
+            fresh += 1
+    k = int(part.max()) + 1
     if joins:
         j = np.asarray(joins)
         _, merged = connected_components(coo_matrix((np.ones(len(j)), (j[:, 0], j[:, 1])), shape=(k, k)), directed=False)
     else:
         merged = np.arange(k)
-    return int(len(np.unique(merged[part[used]])))
+    return labels, int(len(np.unique(merged[part[used]])))
