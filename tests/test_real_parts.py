@@ -344,3 +344,25 @@ def test_cells_whose_struts_meet_are_left_out_even_where_many_are_crowded(caplog
     d = lat["strut_diameter"]["nominal"]
     assert spacing > THINNEST * cfg.cell_size and d < spacing
     assert any("whose struts would come within" in r.getMessage() for r in caplog.records)
+
+
+def test_a_b_rep_whose_hubs_would_unite_half_the_lattice_stops_with_what_to_change(tmp_path, capsys):
+    """A 24 mm tube with a 2 mm wall at cell 5: its flat cells' struts overlap along their whole length.
+
+    Merging the hubs whose middle discs those struts cover made one boolean of 154 of the 308 nodes, which
+    OCCT had not finished after 35 minutes. The run stops before building it, with one error line that
+    names --stl-only, and writes nothing; --stl-only then writes the lattice.
+    """
+    from cqcell.cad.fuse import MAX_HUB_NODES
+
+    step = tmp_path / "tube.step"
+    cq.exporters.export(cq.Workplane().circle(12).circle(10).extrude(20), str(step))
+    out = tmp_path / "o"
+    args = ["run", str(step), "--cell-size", "5", "--offset", "1.5", "--figures", "none", "--out", str(out)]
+    assert main(args) == 2
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("warning:")]
+    assert len(err) == 1 and err[0].startswith("error:") and "--stl-only" in err[0]
+    united = int(err[0].split("would unite ")[1].split()[0])
+    assert united > MAX_HUB_NODES
+    assert not out.exists() and not list(tmp_path.glob(".o.cqcell-*"))
+    assert main([*args, "--stl-only"]) == 0 and (out / "lattice.stl").exists()

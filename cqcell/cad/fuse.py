@@ -38,7 +38,7 @@ from OCP.TopAbs import TopAbs_SOLID
 from OCP.TopoDS import TopoDS_Shape
 from OCP.TopTools import TopTools_ListOfShape
 
-from ..errors import CadError
+from ..errors import CadError, InputError
 from ..truss.clear_cuts import cleared_layout
 from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HOLE_MARGIN, HubLayout, clean_nodes, end_rings, merged
@@ -398,6 +398,32 @@ def build_plan(
     return lay, frames, t, partner
 
 
+MAX_HUB_NODES = 32
+"""Nodes one boolean hub may unite. A thin wall's flat cells, whose struts overlap along their whole length, merged
+a 24 mm tube's 308 nodes into one hub (a boolean of the whole lattice) that OCCT had not finished after 35 minutes,
+and four of its nodes alone took 43 s; the hubs of ordinary parts hold up to about a dozen."""
+
+
+def _refuse_giant_hubs(nodes: np.ndarray, struts: np.ndarray, lay: HubLayout, frames: dict) -> None:
+    """Stop, with what to change, where one boolean hub would unite more than :data:`MAX_HUB_NODES` nodes."""
+    used = np.unique(struts)
+    hub_nodes = used[[v not in frames for v in used.tolist()]] if frames else used
+    if not len(hub_nodes):
+        return
+    labels, size = np.unique(lay.labels[hub_nodes], return_counts=True)
+    if size.max() <= MAX_HUB_NODES:
+        return
+    members = hub_nodes[lay.labels[hub_nodes] == labels[np.argmax(size)]]
+    centre = nodes[members].mean(axis=0)
+    at = nodes[members[np.argmin(np.linalg.norm(nodes[members] - centre, axis=1))]]
+    raise InputError(
+        f"the B-rep would unite {int(size.max())} of the lattice's {len(used)} nodes near ({at[0]:.4g}, {at[1]:.4g}, {at[2]:.4g}) "
+        "in one boolean, which does not finish: their struts overlap each other along their whole length, in cells much "
+        "wider than the layer is thick (thin walls); --stl-only writes the lattice as a mesh, and a --cell-size nearer "
+        "the layer's thickness keeps the struts apart"
+    )
+
+
 def fuse_lattice(
     nodes: np.ndarray,
     struts: np.ndarray,
@@ -461,6 +487,7 @@ def fuse_lattice(
     FuseResult
     """
     lay, frames, t, partner = build_plan(nodes, struts, radii_ends, with_nodes, node_scale, layout, direct, seams, trim, crossings)
+    _refuse_giant_hubs(nodes, struts, lay, frames)
     if idle is not None:
         idle = _once(idle)  # the build may start again, with every hub by boolean
     try:
