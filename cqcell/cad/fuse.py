@@ -43,7 +43,7 @@ from ..truss.clear_cuts import cleared_layout
 from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HOLE_MARGIN, HubLayout, clean_nodes, end_rings, merged
 from ..truss.layout import lattice_layout
-from ..truss.trim import TrimPlan, crosses, sphere_crosses
+from ..truss.trim import TrimPlan, crosses
 from .direct import direct_solids, hidden_seam_frames, sphere_frames
 from .seams import cut_seam_frame, kept_sphere_cuts, material_seam_frame, reads_back, seam_broken
 from .solids import (
@@ -533,7 +533,7 @@ def hub_jobs(
             continue
         sp, _ = groups.setdefault(int(labels[v]), ([], []))
         if with_nodes:
-            cuts = [] if trim is None else [c for c in trim.node_cuts[v] if sphere_crosses(c, nodes[v], float(R[v]), tol)]
+            cuts = [] if trim is None else trim.sphere_cuts(v, nodes[v], float(R[v]), tol)
             sp.append((nodes[v], float(R[v]), (seams or {}).get(v), cuts))
     for k, (a, b) in enumerate(struts.tolist()):
         la, lb = int(labels[a]), int(labels[b])

@@ -8,7 +8,7 @@ offset there, so the two print as separate pieces. The trimmed mesh then
 has more shells than the untrimmed count, and was wrongly refused.
 
 Here each pair of touching spheres from different pieces of the graph is
-cut as the mesh cuts it (the same polyhedral sphere and planes), and the
+cut as the mesh cuts it (:func:`~cqcell.mesh_out.stitch.node_ball`), and the
 pieces join only where the two cut spheres still share volume. Struts of
 different pieces that overlap are not counted: where they join pieces the
 mesh has fewer shells than this count, and its check refuses it.
@@ -21,17 +21,22 @@ strut joins two pieces of the graph, so no strut changes from whole to cut.
 
 from __future__ import annotations
 
-import manifold3d as m3
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..truss.hubs import HubLayout
-from ..truss.trim import TrimPlan, sphere_crosses
-from .stitch import trimmed_manifold
+from ..truss.trim import TrimPlan
+from .stitch import node_ball
 
 #: Cut spheres sharing less than this share of the smaller sphere's volume only touch (cuts at one plane): they do not join.
 SHARED = 1e-6
+
+
+def _components(n: int, edges: np.ndarray) -> np.ndarray:
+    """(n,) int: the connected component of each of ``n`` nodes joined by ``edges`` (e, 2) int."""
+    g = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    return connected_components(g, directed=False)[1]
 
 
 def trimmed_hubs(nodes: np.ndarray, struts: np.ndarray, layout: HubLayout, trim: TrimPlan, segments: int) -> tuple[np.ndarray, int]:
@@ -44,72 +49,51 @@ def trimmed_hubs(nodes: np.ndarray, struts: np.ndarray, layout: HubLayout, trim:
     layout : HubLayout
         Its ``labels`` (n,) join touching spheres into hubs, ``R`` (n,) are the sphere radii.
     trim : TrimPlan
-        Its ``node_cuts`` per node, as :func:`~cqcell.mesh_out.stitch.trimmed_manifold` takes them.
+        Its node cuts, as the hub unions take them.
     segments : int
         Segments round a sphere, as the mesh is built.
 
     Returns
     -------
     labels : (n,) int
-        Hub of each node: ``layout.labels`` where nothing parts.
+        Hub of each node: ``layout.labels`` itself where no hub holds nodes of two pieces of the graph.
     pieces : int
     """
     n = len(nodes)
     used = np.unique(struts)
-    graph = coo_matrix((np.ones(len(struts)), (struts[:, 0], struts[:, 1])), shape=(n, n))
-    _, part = connected_components(graph, directed=False)
-    joins = []
-    order = np.argsort(layout.labels[used], kind="stable")
-    members = used[order]
-    bounds = np.flatnonzero(np.r_[True, np.diff(layout.labels[members]) != 0, True])
-    balls: dict[int, m3.Manifold] = {}
-    sphere = m3.Manifold.sphere(1.0, segments)
-    scale = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)  # as the hub unions scale it
+    if not len(used):
+        return layout.labels, 0
+    part = _components(n, struts)  # pieces of the graph: struts alone
+    order = np.lexsort((part[used], layout.labels[used]))
+    members = used[order]  # by hub, then by piece
+    starts = np.flatnonzero(np.r_[True, np.diff(layout.labels[members]) != 0])
+    ends = np.r_[starts[1:], len(members)]
+    mixed = part[members[starts]] != part[members[ends - 1]]
+    if not mixed.any():
+        return layout.labels, int(len(np.unique(part[used])))
+    tol = 1e-6 * float(np.median(layout.length))  # as the hub unions filter their cuts
+    balls: dict[int, object] = {}
 
-    def ball(v: int) -> m3.Manifold:
+    def ball(v: int):
         if v not in balls:
-            c, r = nodes[v], float(layout.R[v])
-            tol = 1e-6 * r
-            cuts = [cut for cut in trim.node_cuts[v] if sphere_crosses(cut, c, r, tol)]
-            b = sphere.scale([scale * r] * 3).translate(c.tolist())
-            balls[v] = trimmed_manifold(b, cuts, c, 2 * r) if cuts else b
+            r = float(layout.R[v])
+            balls[v] = node_ball(nodes[v], r, trim.sphere_cuts(v, nodes[v], r, tol), segments)
         return balls[v]
 
-    starts = bounds[:-1]
-    if not len(members):
-        return layout.labels, 0
-    mixed = np.minimum.reduceat(part[members], starts) != np.maximum.reduceat(part[members], starts)
-    labels = layout.labels.copy()
-    fresh = int(labels.max()) + 1
-    for a, b in zip(starts[mixed], bounds[1:][mixed]):  # only hubs that hold nodes of two pieces of the graph
+    joins = []  # pairs of nodes of different pieces whose cut spheres still share volume
+    for a, b in zip(starts[mixed], ends[mixed]):
         hub = members[a:b]
-        # Within the hub, a node stays with the nodes of its own piece (struts may join them) and with any
-        # sphere of another piece that its cut sphere still shares volume with.
-        side = {int(q): int(q) for q in np.unique(part[hub])}
-
-        def root(q: int) -> int:
-            while side[q] != q:
-                q = side[q]
-            return q
-
         for i, u in enumerate(hub):
             for v in hub[i + 1 :]:
-                if part[u] == part[v] or root(int(part[u])) == root(int(part[v])):
-                    continue
-                if np.linalg.norm(nodes[u] - nodes[v]) >= layout.R[u] + layout.R[v]:
+                if part[u] == part[v] or np.linalg.norm(nodes[u] - nodes[v]) >= layout.R[u] + layout.R[v]:
                     continue
                 small = 4.0 / 3.0 * np.pi * min(layout.R[u], layout.R[v]) ** 3
                 if (ball(int(u)) ^ ball(int(v))).volume() > SHARED * small:
-                    joins.append((part[u], part[v]))
-                    side[root(int(part[u]))] = root(int(part[v]))
-        roots = sorted({root(q) for q in side})
-        for q in roots[1:]:  # the first keeps the hub's label
-            labels[hub[[root(int(x)) == q for x in part[hub]]]] = fresh
-            fresh += 1
-    k = int(part.max()) + 1
-    if joins:
-        j = np.asarray(joins)
-        _, merged = connected_components(coo_matrix((np.ones(len(j)), (j[:, 0], j[:, 1])), shape=(k, k)), directed=False)
-    else:
-        merged = np.arange(k)
-    return labels, int(len(np.unique(merged[part[used]])))
+                    joins.append((u, v))
+    joins = np.asarray(joins, dtype=np.int64).reshape(-1, 2)
+    # A hub keeps together its nodes of one piece (struts may join them) and the pairs that still share volume.
+    same = (layout.labels[members[1:]] == layout.labels[members[:-1]]) & (part[members[1:]] == part[members[:-1]])
+    ties = np.column_stack([members[:-1][same], members[1:][same]])
+    labels = _components(n, np.vstack([ties, joins]))
+    pieces = _components(n, np.vstack([struts, joins]))
+    return labels.astype(layout.labels.dtype), int(len(np.unique(pieces[used])))

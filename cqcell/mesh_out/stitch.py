@@ -36,7 +36,7 @@ from ..geometry import cross_rows, exact_rows
 from ..truss.clear_cuts import MERGE_SHARE, cleared_layout
 from ..truss.crossings import crossing_pairs
 from ..truss.hubs import HubLayout, clean_nodes, end_rings
-from ..truss.trim import TrimPlan, crosses, sphere_crosses
+from ..truss.trim import TrimPlan, crosses
 from .crossings import mirrored_circles, paired_ends, strip_faces
 
 log = logging.getLogger(__name__)
@@ -612,7 +612,7 @@ def _hub_spec(hub: dict, nodes, struts, radii_ends, layout, circle, cut_pts, k, 
     spheres = []
     if layout.R.any():
         for v in hub["nodes"]:
-            cuts = [] if trim is None else [c for c in trim.node_cuts[v] if sphere_crosses(c, nodes[v], float(layout.R[v]), tol)]
+            cuts = [] if trim is None else trim.sphere_cuts(v, nodes[v], float(layout.R[v]), tol)
             spheres.append((nodes[v], float(layout.R[v]), cuts))
     prisms = []
     for s, sign, start, r_start in hub["stubs"]:
@@ -640,16 +640,27 @@ def trimmed_manifold(part: m3.Manifold, cuts: list[np.ndarray], centre: np.ndarr
     return part
 
 
+@functools.cache
+def _unit_ball(segments: int) -> tuple[m3.Manifold, float]:
+    """The polyhedral unit sphere of ``segments`` round, and the scale that gives it the sphere's volume."""
+    sphere = m3.Manifold.sphere(1.0, segments)
+    return sphere, (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)
+
+
+def node_ball(centre: np.ndarray, r: float, cuts: list, segments: int) -> m3.Manifold:
+    """A node sphere as every mesh of the lattice builds it: a polyhedron with the sphere's volume, less what ``cuts`` remove."""
+    unit, scale = _unit_ball(segments)
+    ball = unit.scale([scale * r] * 3).translate(np.asarray(centre, float).tolist())
+    return trimmed_manifold(ball, cuts, centre, 2 * r) if cuts else ball
+
+
 def unite_hubs(specs: list[tuple[list, list]], segments: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """The manifold union of each hub's spheres and prisms: vertices (v, 3) float and triangles (t, 3) int; an engine task."""
-    sphere = m3.Manifold.sphere(1.0, segments)
-    s_scale = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)  # the polyhedron has the sphere's volume
     out = []
     for spheres, prisms in specs:
         parts = []
         for c, r, *rest in spheres:
-            ball = sphere.scale([s_scale * r] * 3).translate(np.asarray(c).tolist())
-            parts.append(trimmed_manifold(ball, rest[0], c, 2 * r) if rest and rest[0] else ball)
+            parts.append(node_ball(c, r, rest[0] if rest else [], segments))
         for r0, r1, *rest in prisms:
             piece = _prism(r0, r1)
             if rest and rest[0]:

@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import connected_components
 from ..errors import ExportError
 from ..geometry import corner_cosines, cross_rows, faces_touching, flip_flat_corners, gather, row_norms
 from ..truss.hubs import HubLayout
-from .stitch import StitchError, polygon_scale, stitched_lattice, strut_frames, trimmed_manifold
+from .stitch import StitchError, node_ball, polygon_scale, stitched_lattice, strut_frames, trimmed_manifold
 from .three_mf import write_3mf
 from .twins import float32_twins, separate_twins
 
@@ -310,15 +310,8 @@ def lattice_manifold(
             piece = trimmed_manifold(piece, trim.strut_cuts[i], 0.5 * (p[i] + q[i]), float(h[i] + 2 * max(r0, r1)))
         parts.append(piece)
     if node_radius is not None:
-        used = np.unique(struts)
-        sphere = m3.Manifold.sphere(1.0, segments)
-        ks = (4.0 / 3.0 * np.pi / sphere.volume()) ** (1.0 / 3.0)
-        for v in used.tolist():
-            s = ks * float(node_radius[v])
-            ball = sphere.scale([s, s, s]).translate(nodes[v].tolist())
-            if trim is not None and trim.node_cuts[v]:
-                ball = trimmed_manifold(ball, trim.node_cuts[v], nodes[v], 2 * s)
-            parts.append(ball)
+        for v in np.unique(struts).tolist():
+            parts.append(node_ball(nodes[v], float(node_radius[v]), trim.node_cuts[v] if trim is not None else [], segments))
     return m3.Manifold.batch_boolean(parts, m3.OpType.Add)
 
 

@@ -62,6 +62,10 @@ class TrimPlan:
     forced: np.ndarray
     stats: dict = field(default_factory=dict)
 
+    def sphere_cuts(self, v: int, centre: np.ndarray, R: float, tol: float) -> list:
+        """The cuts of node ``v`` that reach into its sphere (``centre`` (3,), radius ``R``)."""
+        return [cut for cut in self.node_cuts[v] if sphere_crosses(cut, centre, R, tol)]
+
 
 def envelope_faces(
     points: np.ndarray,
