@@ -506,9 +506,7 @@ def solid_stage(res: Result, progress=None, stage: Staging | None = None, engine
                 labels, trim_n = trimmed_hubs(g.nodes, g.struts, layout, trim, cfg.segments)
                 trim_layout = dataclasses.replace(layout, labels=labels)
             trial = lattice_mesh(g.nodes, g.struts, g.radii_ends, trim_layout, with_nodes, cfg.segments, trim_n, engine, trim)
-        if trial[1]["check"].ok:
-            pieces = trim_n if skinned is None else pieces
-        else:
+        if not trial[1]["check"].ok:
             report["timings_s"]["stl_trim_attempt"] = report["timings_s"].pop("stl")  # the untrimmed mesh's time comes next
             trim, trial = _trim_failed(res, f"the trimmed mesh failed its checks ({trial[1]['check'].as_dict()})"), None
     skinned_stl = None

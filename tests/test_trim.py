@@ -279,9 +279,8 @@ def test_a_tube_whose_two_layers_meet_in_its_wall_is_trimmed_into_its_two_pieces
 
     from cqcell.config import Config
     from cqcell.mesh_out.parted import trimmed_hubs
-    from cqcell.pipeline import Stage, hub_layout_of, run
+    from cqcell.pipeline import Stage, _trim_plan, hub_layout_of, run
     from cqcell.truss.hubs import pieces
-    from cqcell.truss.trim import trim_plan
 
     step = tmp_path / "tube.step"
     cq.exporters.export(cq.Workplane().circle(12).circle(10).extrude(20), str(step))
@@ -301,10 +300,7 @@ def test_a_tube_whose_two_layers_meet_in_its_wall_is_trimmed_into_its_two_pieces
     g = res.graph
     layout = hub_layout_of(res)
     assert pieces(len(g.nodes), g.struts, layout.labels) == 1
-    c = res.cells
-    layers = int(max(c.hex_layer.max(initial=0), c.wedge_layer.max(initial=0)) + 1)
-    surface = (res.surface_faces, np.asarray(res.mesh.on_surface_edge, bool))
-    plan = trim_plan(c, g.nodes, g.struts, g.radii_ends, layout.R, layers, surface, ("side", "surface", "outer"))
+    plan = _trim_plan(res, layout)
     labels, count = trimmed_hubs(g.nodes, g.struts, layout, plan, res.config.segments)
     assert count == 2
     # Hubs that held spheres of both are split between them, and no strut changes from whole to cut.
